@@ -1,0 +1,36 @@
+"""Velocity commands and the tutorial's command curriculum."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerloco.envs.config import CommandConfig, CurriculumConfig
+
+
+def initial_ranges(cfg: CommandConfig) -> jax.Array:
+    """[3, 2] (low, high) of v_x, v_y (m/s) and w_z (rad/s)."""
+    return jnp.array([cfg.lin_vel_x_mps, cfg.lin_vel_y_mps, cfg.ang_vel_z_radps], dtype=jnp.float32)
+
+
+def sample_command(key: jax.Array, ranges: jax.Array, standing_fraction: float) -> jax.Array:
+    """[3] command drawn uniformly from `ranges` [3, 2], or zero with probability `standing_fraction`."""
+    k_u, k_s = jax.random.split(key)
+    u = jax.random.uniform(k_u, (3,))
+    command = ranges[:, 0] + u * (ranges[:, 1] - ranges[:, 0])
+    return jnp.where(jax.random.uniform(k_s) < standing_fraction, jnp.zeros(3), command)
+
+
+def widen_ranges(ranges: jax.Array, tracking_per_s: float, weight: float, cfg: CurriculumConfig) -> jax.Array:
+    """The curriculum step: widen v_x, v_y by `cfg.step_mps` each side if tracking is good, clamped.
+
+    Args: ranges [3, 2]; tracking_per_s the mean episodic linear-tracking reward per second; weight the
+    tracking term's weight. Returns the new [3, 2] ranges (w_z unchanged).
+    """
+    if not cfg.enabled or tracking_per_s <= cfg.threshold * weight:
+        return ranges
+    limits = np.array([cfg.limit_lin_vel_x_mps, cfg.limit_lin_vel_y_mps], dtype=np.float32)
+    delta = np.array([-cfg.step_mps, cfg.step_mps], dtype=np.float32)
+    lin = jnp.clip(ranges[:2] + delta, limits[:, :1], limits[:, 1:])
+    return ranges.at[:2].set(lin)

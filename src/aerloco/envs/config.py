@@ -1,0 +1,98 @@
+"""Typed configuration of the locomotion env. Every number names its unit."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from aerloco.robots.spec import PhysicsConfig
+
+
+@dataclass(kw_only=True, frozen=True)
+class CommandConfig:
+    """Velocity commands, resampled every `resample_time_s` from ranges held in the env state."""
+
+    resample_time_s: float = 10.0
+    # Starting ranges (low, high): v_x, v_y in m/s, w_z in rad/s.
+    lin_vel_x_mps: tuple[float, float] = (-1.0, 1.0)
+    lin_vel_y_mps: tuple[float, float] = (-1.0, 1.0)
+    ang_vel_z_radps: tuple[float, float] = (-1.0, 1.0)
+    standing_fraction: float = 0.02  # share of envs given a zero command
+
+
+@dataclass(kw_only=True, frozen=True)
+class CurriculumConfig:
+    """The tutorial's rule: once per episode length, widen v_x and v_y by `step_mps` each side while the
+    mean episodic linear-tracking reward per second exceeds `threshold` x its weight."""
+
+    enabled: bool = True
+    step_mps: float = 0.1
+    threshold: float = 0.8  # fraction of the tracking term's weight
+    limit_lin_vel_x_mps: tuple[float, float] = (-1.0, 3.0)
+    limit_lin_vel_y_mps: tuple[float, float] = (-1.0, 1.0)
+
+
+@dataclass(kw_only=True, frozen=True)
+class NoiseConfig:
+    """Uniform observation noise half-widths (Isaac Lab's velocity task)."""
+
+    enabled: bool = True
+    lin_vel_mps: float = 0.1
+    ang_vel_radps: float = 0.2
+    gravity: float = 0.05
+    joint_pos_rad: float = 0.01
+    joint_vel_radps: float = 1.5
+
+
+@dataclass(kw_only=True, frozen=True)
+class RandomizationConfig:
+    """Domain randomisation, sampled per env at every reset."""
+
+    friction: tuple[float, float] = (0.6, 1.0)  # foot sliding friction coefficient
+    added_base_mass_kg: tuple[float, float] = (-1.0, 3.0)
+    motor_strength: tuple[float, float] = (0.9, 1.1)  # scales Kp, Kd and the torque limit
+    init_yaw_rad: float = 3.14159  # yaw ~ U(-x, x)
+    init_base_vel_mps: float = 0.2  # each linear and angular velocity component ~ U(-x, x)
+    init_joint_offset_rad: float = 0.05
+    push_enabled: bool = False
+    push_interval_s: float = 12.0
+    push_vel_mps: float = 0.5  # xy kick ~ U(-x, x)
+
+
+@dataclass(kw_only=True, frozen=True)
+class EnvConfig:
+    num_envs: int = 4096
+    episode_length_s: float = 20.0
+    decimation: int = 4  # physics steps per control step
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    commands: CommandConfig = field(default_factory=CommandConfig)
+    curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
+    noise: NoiseConfig = field(default_factory=NoiseConfig)
+    randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
+    foot_contact_height_m: float = 0.003  # a foot whose sphere bottom is below this is in stance
+    body_contact_height_m: float = 0.0  # a non-colliding geom whose lowest point is below this touches
+
+    def __post_init__(self) -> None:
+        if self.num_envs < 1:
+            raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
+        if self.decimation < 1:
+            raise ValueError(f"decimation must be >= 1, got {self.decimation}")
+        if self.episode_length_s <= 0:
+            raise ValueError(f"episode_length_s must be > 0, got {self.episode_length_s}")
+        c, k = self.commands, self.curriculum
+        for name, (lo, hi) in {
+            "commands.lin_vel_x_mps": c.lin_vel_x_mps,
+            "commands.lin_vel_y_mps": c.lin_vel_y_mps,
+            "commands.ang_vel_z_radps": c.ang_vel_z_radps,
+            "curriculum.limit_lin_vel_x_mps": k.limit_lin_vel_x_mps,
+            "curriculum.limit_lin_vel_y_mps": k.limit_lin_vel_y_mps,
+        }.items():
+            if lo > hi:
+                raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
+
+    @property
+    def control_dt_s(self) -> float:
+        return self.physics.timestep_s * self.decimation
+
+    @property
+    def episode_length_steps(self) -> int:
+        return round(self.episode_length_s / self.control_dt_s)

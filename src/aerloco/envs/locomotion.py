@@ -1,0 +1,316 @@
+"""The batched velocity-tracking env on MJX: `reset(key) -> EnvState`, `step(state, action) -> EnvState`.
+
+Every per-env function here works on one env and is `vmap`ped over the batch; the command ranges are
+the one leaf shared by all envs, so the curriculum can move them. Finished envs reset inside `step`;
+an env whose physics goes non-finite is reset too and counted in `metrics["nonfinite"]`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from aerloco.envs import commands, observations
+from aerloco.envs.config import EnvConfig
+from aerloco.envs.geometry import lowest_point_z
+from aerloco.rewards.compose import RewardConfig, reward_and_terms
+from aerloco.rewards.terms import RewardInputs
+from aerloco.robots.spec import RobotModel
+
+
+class Memory(NamedTuple):
+    """Per-env memory carried between control steps; every leaf has a leading env axis."""
+
+    key: jax.Array  # [2] uint32
+    command: jax.Array  # [3]
+    command_timer: jax.Array  # [] int32 control steps until resampling
+    step_count: jax.Array  # [] int32 control steps since reset
+    last_action: jax.Array  # [J]
+    last_last_action: jax.Array  # [J]
+    last_joint_vel: jax.Array  # [J]
+    foot_air_time_s: jax.Array  # [F] time since lift-off
+    foot_contact: jax.Array  # [F] float 0/1
+    foot_pos: jax.Array  # [F, 3] world, for the slip velocity
+    friction: jax.Array  # []
+    added_mass_kg: jax.Array  # []
+    motor_strength: jax.Array  # []
+    push_timer: jax.Array  # [] int32
+
+
+class EnvState(NamedTuple):
+    data: mjx.Data  # [N] physics state
+    obs: jax.Array  # [N, 48] policy observation
+    critic_obs: jax.Array  # [N, 56]
+    reward: jax.Array  # [N]
+    terminated: jax.Array  # [N] bool: failure (no bootstrap)
+    time_out: jax.Array  # [N] bool: time limit reached
+    metrics: dict[str, jax.Array]  # name -> [N] per-step values
+    memory: Memory
+    command_ranges: jax.Array  # [3, 2], shared by all envs
+
+
+class LocomotionEnv:
+    """Velocity tracking for one robot; `num_envs` envs in one batch."""
+
+    def __init__(self, robot: RobotModel, cfg: EnvConfig, reward: RewardConfig):
+        self.robot, self.cfg, self.reward_cfg = robot, cfg, reward
+        m = robot.mj_model
+        self.mj_model = m
+        self.mx = mjx.put_model(m)
+        self.num_envs = cfg.num_envs
+        self.action_size = robot.num_joints
+        self.obs_size = observations.policy_size(robot.num_joints)
+        self.critic_obs_size = observations.critic_size(robot.num_joints, len(robot.foot_geom_ids))
+        self.episode_length = cfg.episode_length_steps
+        self.dt = cfg.control_dt_s
+        self._default_q = jnp.asarray(robot.default_joint_pos_rad, jnp.float32)
+        self._qpos_adr, self._qvel_adr = jnp.asarray(robot.qpos_adr), jnp.asarray(robot.qvel_adr)
+        self._soft_limits = jnp.asarray(_soft_limits(robot.joint_range_rad, reward.soft_joint_limit_factor))
+        self._foot_body = m.geom_bodyid[robot.foot_geom_ids]
+        self._init_data = self._standing_data()
+
+    # ---- construction -------------------------------------------------------------------------------
+
+    def _standing_data(self) -> mjx.Data:
+        """The standing pose with the feet 5 mm above the floor, kinematics computed."""
+        m = self.mj_model
+        d = mujoco.MjData(m)
+        d.qpos[:] = m.qpos0
+        d.qpos[2] = 0.5
+        d.qpos[self.robot.qpos_adr] = self.robot.default_joint_pos_rad
+        mujoco.mj_kinematics(m, d)
+        foot = self.robot.foot_geom_ids
+        clearance = d.geom_xpos[foot, 2].min() - self.robot.foot_radius_m.max()
+        d.qpos[2] += 0.005 - clearance
+        d.ctrl[:] = self.robot.default_joint_pos_rad
+        mujoco.mj_forward(m, d)
+        return mjx.put_data(m, d)
+
+    # ---- public API ---------------------------------------------------------------------------------
+
+    def reset(self, key: jax.Array) -> EnvState:
+        """All `num_envs` envs at their initial state."""
+        ranges = commands.initial_ranges(self.cfg.commands)
+        keys = jax.random.split(key, self.num_envs)
+        data, memory = jax.vmap(self._reset_one, in_axes=(0, None))(keys, ranges)
+        obs, critic = jax.vmap(self._observe)(data, memory)
+        zeros = jnp.zeros(self.num_envs)
+        metrics = {k: zeros for k in self.metric_names()}
+        false = jnp.zeros(self.num_envs, bool)
+        return EnvState(data, obs, critic, zeros, false, false, metrics, memory, ranges)
+
+    def step(self, state: EnvState, action: jax.Array) -> EnvState:
+        """One control step of every env; `action` [N, J]. Finished envs come back reset."""
+        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None))(state.data, state.memory, action, state.command_ranges)
+        data, memory, obs, critic, reward, terminated, time_out, metrics = out
+        return EnvState(data, obs, critic, reward, terminated, time_out, metrics, memory, state.command_ranges)
+
+    def metric_names(self) -> list[str]:
+        terms = [f"reward/{n}" for n, w in self.reward_cfg.weights.items() if w != 0]
+        return terms + [
+            "track_lin_vel_error",
+            "track_ang_vel_error",
+            "mech_power_w",
+            "command_vx",
+            "base_vx",
+            "undesired_contacts",
+            "base_contact",
+            "nonfinite",
+        ]
+
+    # ---- one env ------------------------------------------------------------------------------------
+
+    def _reset_one(self, key: jax.Array, ranges: jax.Array) -> tuple[mjx.Data, Memory]:
+        r = self.cfg.randomization
+        keys = jax.random.split(key, 9)
+        d = self._init_data
+        yaw = jax.random.uniform(keys[0], (), minval=-r.init_yaw_rad, maxval=r.init_yaw_rad)
+        quat = jnp.array([jnp.cos(yaw / 2), 0.0, 0.0, jnp.sin(yaw / 2)])
+        joint = self._default_q + jax.random.uniform(
+            keys[1], self._default_q.shape, minval=-r.init_joint_offset_rad, maxval=r.init_joint_offset_rad
+        )
+        qpos = d.qpos.at[3:7].set(quat).at[self._qpos_adr].set(joint)
+        base_vel = jax.random.uniform(keys[2], (6,), minval=-r.init_base_vel_mps, maxval=r.init_base_vel_mps)
+        qvel = jnp.zeros_like(d.qvel).at[:6].set(base_vel)
+        data = d.replace(qpos=qpos, qvel=qvel, ctrl=joint, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))
+        j, f = self.action_size, len(self.robot.foot_geom_ids)
+        memory = Memory(
+            key=keys[3],
+            command=commands.sample_command(keys[4], ranges, self.cfg.commands.standing_fraction),
+            command_timer=jnp.int32(round(self.cfg.commands.resample_time_s / self.dt)),
+            step_count=jnp.int32(0),
+            last_action=jnp.zeros(j),
+            last_last_action=jnp.zeros(j),
+            last_joint_vel=jnp.zeros(j),
+            foot_air_time_s=jnp.zeros(f),
+            foot_contact=jnp.ones(f),
+            foot_pos=d.geom_xpos[self.robot.foot_geom_ids],
+            friction=_uniform(keys[5], r.friction),
+            added_mass_kg=_uniform(keys[6], r.added_base_mass_kg),
+            motor_strength=_uniform(keys[7], r.motor_strength),
+            push_timer=jnp.int32(round(r.push_interval_s / self.dt)),
+        )
+        return data, memory
+
+    def _model_for(self, memory: Memory) -> mjx.Model:
+        """The shared model with this env's friction, base mass and motor strength."""
+        mx, rb = self.mx, self.robot
+        feet = jnp.asarray(rb.foot_geom_ids)
+        s = memory.motor_strength
+        return mx.tree_replace(
+            {
+                "geom_friction": mx.geom_friction.at[feet, 0].set(memory.friction),
+                "body_mass": mx.body_mass.at[rb.base_body_id].add(memory.added_mass_kg),
+                "actuator_gainprm": mx.actuator_gainprm.at[:, 0].multiply(s),
+                "actuator_biasprm": mx.actuator_biasprm.at[:, 1:3].multiply(s),
+                "actuator_forcerange": mx.actuator_forcerange * s,
+            }
+        )
+
+    def _physics(self, m: mjx.Model, data: mjx.Data, target: jax.Array) -> tuple[mjx.Data, jax.Array]:
+        """`decimation` physics steps towards joint targets; returns data and mean sum|tau qdot| (W)."""
+
+        def substep(d, _):
+            d = mjx.step(m, d)
+            power = jnp.abs(d.actuator_force * d.qvel[self._qvel_adr]).sum()
+            return d, power
+
+        data = data.replace(ctrl=target)
+        data, power = jax.lax.scan(substep, data, None, length=self.cfg.decimation)
+        return data, power.mean()
+
+    def _step_one(self, data, memory: Memory, action, ranges):
+        cfg, rb = self.cfg, self.robot
+        action = jnp.where(jnp.isfinite(action), action, 0.0)
+        m = self._model_for(memory)
+        data = self._maybe_push(data, memory)
+        data, power = self._physics(m, data, self._default_q + rb.spec.action_scale_rad * action)
+        finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
+        contact, first_contact, air_time, air_now = self._feet(data, memory)
+        base_contact, undesired = self._body_contacts(data)
+        inputs = self._reward_inputs(data, memory, action, contact, first_contact, air_time, undesired)
+        reward, contributions = reward_and_terms(self.reward_cfg, inputs, self.dt)
+        step_count = memory.step_count + 1
+        terminated = base_contact | ~finite
+        time_out = (step_count >= self.episode_length) & ~terminated
+        memory = self._advance_memory(data, memory, action, inputs, contact, air_now, step_count, ranges)
+        metrics = self._metrics(inputs, contributions, power, undesired, base_contact, finite)
+        metrics = {k: jnp.where(finite, v, 0.0) for k, v in metrics.items()} | {"nonfinite": 1.0 - finite}
+        reward = jnp.where(finite, reward, 0.0)
+        data, memory = self._reset_where(terminated | time_out, data, memory, ranges)
+        obs, critic = self._observe(data, memory)
+        return data, memory, obs, critic, reward, terminated, time_out, metrics
+
+    def _maybe_push(self, data: mjx.Data, memory: Memory) -> mjx.Data:
+        r = self.cfg.randomization
+        if not r.push_enabled:
+            return data
+        kick = jax.random.uniform(jax.random.fold_in(memory.key, 1), (2,), minval=-r.push_vel_mps, maxval=r.push_vel_mps)
+        qvel = jnp.where(memory.push_timer <= 0, data.qvel.at[:2].add(kick), data.qvel)
+        return data.replace(qvel=qvel)
+
+    def _feet(self, data: mjx.Data, memory: Memory):
+        """Stance from sphere clearance; air time bookkeeping as Isaac Lab's contact sensor does it."""
+        rb = self.robot
+        bottom = data.geom_xpos[rb.foot_geom_ids, 2] - jnp.asarray(rb.foot_radius_m)
+        contact = (bottom < self.cfg.foot_contact_height_m).astype(jnp.float32)
+        first_contact = contact * (1.0 - memory.foot_contact)
+        air_time = memory.foot_air_time_s + self.dt
+        air_now = jnp.where(contact > 0, 0.0, air_time)
+        return contact, first_contact, air_time, air_now
+
+    def _body_contacts(self, data: mjx.Data) -> tuple[jax.Array, jax.Array]:
+        """(trunk touches the floor, number of undesired bodies touching the floor)."""
+        m, rb, h = self.mj_model, self.robot, self.cfg.body_contact_height_m
+
+        def touching(ids):
+            z = lowest_point_z(data.geom_xpos[ids], data.geom_xmat[ids], m.geom_size[ids], m.geom_type[ids])
+            return z < h
+
+        base_contact = touching(rb.trunk_geom_ids).any()
+        per_body = jax.ops.segment_max(
+            touching(rb.undesired_geom_ids).astype(jnp.float32), rb.undesired_geom_group, rb.num_undesired_bodies
+        )
+        return base_contact, per_body.sum()
+
+    def _reward_inputs(self, data, memory, action, contact, first_contact, air_time, undesired) -> RewardInputs:
+        rb = self.robot
+        base = observations.base_state(data)
+        foot_pos = data.geom_xpos[rb.foot_geom_ids]
+        return RewardInputs(
+            base_lin_vel_b=base.lin_vel_b,
+            base_ang_vel_b=base.ang_vel_b,
+            projected_gravity=base.gravity_b,
+            command=memory.command,
+            joint_pos=data.qpos[self._qpos_adr],
+            joint_vel=data.qvel[self._qvel_adr],
+            joint_vel_prev=memory.last_joint_vel,
+            joint_torque=data.actuator_force,
+            joint_pos_limits=self._soft_limits,
+            action=action,
+            last_action=memory.last_action,
+            last_last_action=memory.last_last_action,
+            foot_contact=contact,
+            foot_first_contact=first_contact,
+            foot_air_time_s=air_time,
+            foot_vel_xy=(foot_pos - memory.foot_pos)[:, :2] / self.dt,
+            undesired_contacts=undesired,
+            step_count=memory.step_count,
+            dt_s=self.dt,
+            action_scale_rad=rb.spec.action_scale_rad,
+        )
+
+    def _advance_memory(self, data, memory: Memory, action, inputs, contact, air_now, step_count, ranges) -> Memory:
+        key, k_cmd = jax.random.split(memory.key)
+        resample = memory.command_timer <= 1
+        new_cmd = commands.sample_command(k_cmd, ranges, self.cfg.commands.standing_fraction)
+        period = jnp.int32(round(self.cfg.commands.resample_time_s / self.dt))
+        push_period = jnp.int32(round(self.cfg.randomization.push_interval_s / self.dt))
+        return memory._replace(
+            key=key,
+            command=jnp.where(resample, new_cmd, memory.command),
+            command_timer=jnp.where(resample, period, memory.command_timer - 1),
+            step_count=step_count,
+            last_action=action,
+            last_last_action=memory.last_action,
+            last_joint_vel=inputs.joint_vel,
+            foot_air_time_s=air_now,
+            foot_contact=contact,
+            foot_pos=data.geom_xpos[self.robot.foot_geom_ids],
+            push_timer=jnp.where(memory.push_timer <= 0, push_period, memory.push_timer - 1),
+        )
+
+    def _metrics(self, x: RewardInputs, contributions, power, undesired, base_contact, finite) -> dict:
+        err_xy = jnp.linalg.norm(x.command[:2] - x.base_lin_vel_b[:2])
+        return {f"reward/{k}": v for k, v in contributions.items()} | {
+            "track_lin_vel_error": err_xy,
+            "track_ang_vel_error": jnp.abs(x.command[2] - x.base_ang_vel_b[2]),
+            "mech_power_w": power,
+            "command_vx": x.command[0],
+            "base_vx": x.base_lin_vel_b[0],
+            "undesired_contacts": undesired,
+            "base_contact": base_contact.astype(jnp.float32),
+        }
+
+    def _reset_where(self, done, data, memory: Memory, ranges) -> tuple[mjx.Data, Memory]:
+        new_data, new_memory = self._reset_one(jax.random.fold_in(memory.key, 7), ranges)
+        pick = lambda new, old: jnp.where(done, new, old)  # noqa: E731
+        return jax.tree.map(pick, new_data, data), jax.tree.map(pick, new_memory, memory)
+
+    def _observe(self, data: mjx.Data, memory: Memory) -> tuple[jax.Array, jax.Array]:
+        return observations.observe(self, data, memory)
+
+
+def _uniform(key: jax.Array, bounds: tuple[float, float]) -> jax.Array:
+    return jax.random.uniform(key, (), minval=bounds[0], maxval=bounds[1])
+
+
+def _soft_limits(joint_range: np.ndarray, factor: float) -> np.ndarray:
+    """[J, 2] limits shrunk about their midpoint to `factor` of the range."""
+    mid, half = joint_range.mean(axis=1), 0.5 * (joint_range[:, 1] - joint_range[:, 0])
+    return np.stack([mid - factor * half, mid + factor * half], axis=1).astype(np.float32)

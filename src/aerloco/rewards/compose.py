@@ -1,0 +1,97 @@
+"""Reward compositions: the AER product and the plain weighted sum.
+
+The positive part is every term with a positive weight (tracking, energy), the auxiliary part every
+term with a negative weight. The split follows the weights' signs, so no list of names can drift out of
+step with the terms (the tutorial's bug: its positive-name set did not match its term names, and the
+tracking rewards landed in the exponent).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerloco.rewards.terms import TERMS, Array, RewardInputs
+
+COMPOSITIONS = ("aer", "additive")
+
+
+@dataclass(kw_only=True, frozen=True)
+class RewardConfig:
+    """Which terms, their weights and how they combine; see `aerloco.rewards.presets`."""
+
+    weights: dict[str, float] = field(default_factory=dict)  # term name -> weight (sign = role)
+    composition: str = "aer"  # "aer": dt * pos * exp(aux / sigma_aux); "additive": dt * sum
+    sigma_aux: float = 1.0  # temperature of the auxiliary exponent (dimensionless)
+    tracking_std_mps: float = 0.5  # exp(-err^2 / std^2) in both tracking terms
+    energy_sigma_lin: float = 1000.0  # W per (m/s) of |v_x|
+    energy_sigma_ang: float = 500.0  # W per (rad/s) of |w_z|
+    energy_clip_lin_mps: float = 0.2  # |v_x| floor in the energy scale
+    energy_clip_ang_radps: float = 0.2  # |w_z| floor in the energy scale
+    soft_joint_limit_factor: float = 1.0  # dof_pos_limits acts outside this fraction of the range
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.weights) - set(TERMS))
+        if unknown:
+            raise ValueError(f"unknown reward term(s) {unknown}; known terms: {sorted(TERMS)}")
+        if self.composition not in COMPOSITIONS:
+            raise ValueError(f"reward composition {self.composition!r} is not one of {COMPOSITIONS}")
+        if self.sigma_aux <= 0:
+            raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
+
+    def term_params(self) -> dict[str, dict[str, float]]:
+        std = self.tracking_std_mps
+        return {
+            "track_lin_vel_xy_exp": {"std": std},
+            "track_ang_vel_z_exp": {"std": std},
+            "energy_adaptive": {
+                "sigma_lin": self.energy_sigma_lin,
+                "sigma_ang": self.energy_sigma_ang,
+                "clip_lin": self.energy_clip_lin_mps,
+                "clip_ang": self.energy_clip_ang_radps,
+            },
+        }
+
+
+def aer_combine(positive: Array, negative: Array, sigma_aux: float) -> Array:
+    """positive * exp(negative / sigma_aux), on NumPy or JAX arrays of any matching shape."""
+    xp = jnp if isinstance(positive, jax.Array) or isinstance(negative, jax.Array) else np
+    return positive * xp.exp(negative / sigma_aux)
+
+
+def split_terms(weights: dict[str, float]) -> tuple[list[str], list[str]]:
+    """(positive-part names, auxiliary names), by the sign of each non-zero weight."""
+    positive = [n for n, w in weights.items() if w > 0]
+    negative = [n for n, w in weights.items() if w < 0]
+    return positive, negative
+
+
+def evaluate_terms(cfg: RewardConfig, x: RewardInputs) -> dict[str, Array]:
+    """Unweighted value of every term with a non-zero weight."""
+    params = cfg.term_params()
+    return {n: TERMS[n](x, **params.get(n, {})) for n, w in cfg.weights.items() if w != 0}
+
+
+def combine(cfg: RewardConfig, terms: dict[str, Array], dt_s: float) -> Array:
+    """The step reward from unweighted term values.
+
+    aer:      dt * (sum_pos w_i r_i) * exp((sum_aux w_i r_i) / sigma_aux)
+    additive: dt * sum_i w_i r_i
+    """
+    weighted = {n: cfg.weights[n] * v for n, v in terms.items()}
+    if cfg.composition == "additive":
+        return dt_s * sum(weighted.values())
+    pos_names, neg_names = split_terms({n: cfg.weights[n] for n in terms})
+    positive = sum((weighted[n] for n in pos_names), start=jnp.zeros(()))
+    negative = sum((weighted[n] for n in neg_names), start=jnp.zeros(()))
+    return dt_s * aer_combine(positive, negative, cfg.sigma_aux)
+
+
+def reward_and_terms(cfg: RewardConfig, x: RewardInputs, dt_s: float) -> tuple[Array, dict[str, Array]]:
+    """(step reward, per-term contribution dt * w_i * r_i for logging)."""
+    terms = evaluate_terms(cfg, x)
+    contributions = {n: dt_s * cfg.weights[n] * v for n, v in terms.items()}
+    return combine(cfg, terms, dt_s), contributions
+

@@ -1,0 +1,194 @@
+"""Reward terms: one pure function per term, named `<quantity>_<kernel>`.
+
+Each term maps a `RewardInputs` (one env, or a batch with a leading axis) to the unweighted kernel value;
+the sign and size live in the weight (`aerloco.rewards.presets`). To add a term, write its function here
+and add it to `TERMS`: its name then works in every reward config and is logged as `reward/<name>`.
+
+Shapes below are for one env: J joints, F feet. Every function also accepts a leading batch axis.
+The functions use array methods and `xp`-dispatch only, so they accept NumPy or JAX arrays.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+Array = Any
+
+
+def _xp(*arrays: Array):
+    return jnp if any(isinstance(a, jax.Array) for a in arrays) else np
+
+
+class RewardInputs(NamedTuple):
+    """What one control step measured; body-frame velocities, SI units."""
+
+    base_lin_vel_b: Array  # [3] m/s
+    base_ang_vel_b: Array  # [3] rad/s
+    projected_gravity: Array  # [3] unit gravity direction in the body frame
+    command: Array  # [3] v_x, v_y (m/s), w_z (rad/s)
+    joint_pos: Array  # [J] rad
+    joint_vel: Array  # [J] rad/s
+    joint_vel_prev: Array  # [J] rad/s, one control step earlier
+    joint_torque: Array  # [J] N m, applied by the actuators
+    joint_pos_limits: Array  # [J, 2] rad, soft limits for dof_pos_limits
+    action: Array  # [J]
+    last_action: Array  # [J]
+    last_last_action: Array  # [J]
+    foot_contact: Array  # [F] 1.0 in stance
+    foot_first_contact: Array  # [F] 1.0 on the step a foot touches down
+    foot_air_time_s: Array  # [F] duration of the swing that just ended (valid where first contact)
+    foot_vel_xy: Array  # [F, 2] m/s, world frame
+    undesired_contacts: Array  # [] number of non-foot bodies touching the floor
+    step_count: Array  # [] control steps since reset (0 on the first step)
+    dt_s: float  # control period
+    action_scale_rad: float
+
+
+def track_lin_vel_xy_exp(x: RewardInputs, std: float = 0.5) -> Array:
+    """exp(-|v_cmd,xy - v_xy|^2 / std^2), body frame; std 0.5 gives the 0.25 denominator."""
+    xp = _xp(x.command)
+    err = ((x.command[..., :2] - x.base_lin_vel_b[..., :2]) ** 2).sum(axis=-1)
+    return xp.exp(-err / std**2)
+
+
+def track_ang_vel_z_exp(x: RewardInputs, std: float = 0.5) -> Array:
+    """exp(-(w_cmd - w_z)^2 / std^2)."""
+    xp = _xp(x.command)
+    return xp.exp(-((x.command[..., 2] - x.base_ang_vel_b[..., 2]) ** 2) / std**2)
+
+
+def energy_reward(
+    joint_vel: Array,
+    joint_torque: Array,
+    lin_vel_x: Array,
+    ang_vel_z: Array,
+    sigma_lin: float = 1000.0,
+    sigma_ang: float = 500.0,
+    clip_lin: float = 0.2,
+    clip_ang: float = 0.2,
+) -> Array:
+    """The AER energy term on NumPy or JAX arrays.
+
+    R_en = exp(-sum_j |tau_j qdot_j| / (sigma_lin * max(|v_x|, clip_lin) + sigma_ang * max(|w_z|, clip_ang)))
+
+    Args: joint_vel, joint_torque [N, J] (rad/s, N m); lin_vel_x, ang_vel_z [N] (body frame, m/s, rad/s).
+    Returns: [N] in (0, 1].
+    """
+    xp = _xp(joint_vel, joint_torque, lin_vel_x, ang_vel_z)
+    power = xp.abs(joint_torque * joint_vel).sum(axis=-1)
+    scale = sigma_lin * xp.maximum(xp.abs(lin_vel_x), clip_lin) + sigma_ang * xp.maximum(
+        xp.abs(ang_vel_z), clip_ang
+    )
+    return xp.exp(-power / scale)
+
+
+def energy_adaptive(x: RewardInputs, **sigmas: float) -> Array:
+    """`energy_reward` on the measured v_x, w_z and the applied torques."""
+    return energy_reward(x.joint_vel, x.joint_torque, x.base_lin_vel_b[..., 0], x.base_ang_vel_b[..., 2], **sigmas)
+
+
+def mech_power_l1(x: RewardInputs) -> Array:
+    """sum_j |tau_j qdot_j| (W): the fixed energy penalty of the baselines."""
+    return _xp(x.joint_vel).abs(x.joint_torque * x.joint_vel).sum(axis=-1)
+
+
+def lin_vel_z_l2(x: RewardInputs) -> Array:
+    """v_z^2."""
+    return x.base_lin_vel_b[..., 2] ** 2
+
+
+def ang_vel_xy_l2(x: RewardInputs) -> Array:
+    """w_x^2 + w_y^2."""
+    return (x.base_ang_vel_b[..., :2] ** 2).sum(axis=-1)
+
+
+def flat_orientation_l2(x: RewardInputs) -> Array:
+    """g_x^2 + g_y^2 of the projected gravity: zero when the base is level."""
+    return (x.projected_gravity[..., :2] ** 2).sum(axis=-1)
+
+
+def joint_torques_l2(x: RewardInputs) -> Array:
+    """sum_j tau_j^2."""
+    return (x.joint_torque**2).sum(axis=-1)
+
+
+def joint_vel_l2(x: RewardInputs) -> Array:
+    """sum_j qdot_j^2."""
+    return (x.joint_vel**2).sum(axis=-1)
+
+
+def joint_acc_l2(x: RewardInputs) -> Array:
+    """sum_j ((qdot_j - qdot_j,prev) / dt)^2, finite difference at the control rate."""
+    return (((x.joint_vel - x.joint_vel_prev) / x.dt_s) ** 2).sum(axis=-1)
+
+
+def action_rate_l2(x: RewardInputs) -> Array:
+    """sum_j (a_j - a_j,prev)^2."""
+    return ((x.action - x.last_action) ** 2).sum(axis=-1)
+
+
+def action_smoothness_1_l2(x: RewardInputs) -> Array:
+    """sum_j (q*_j - q*_j,prev)^2 of the joint targets; zero on the first step after reset."""
+    diff = (x.action_scale_rad * (x.action - x.last_action)) ** 2
+    return diff.sum(axis=-1) * (x.step_count >= 1)
+
+
+def action_smoothness_2_l2(x: RewardInputs) -> Array:
+    """sum_j (q*_j - 2 q*_j,prev + q*_j,prev2)^2; zero for the first two steps after reset."""
+    diff = (x.action_scale_rad * (x.action - 2 * x.last_action + x.last_last_action)) ** 2
+    return diff.sum(axis=-1) * (x.step_count >= 2)
+
+
+def feet_slip_l2(x: RewardInputs) -> Array:
+    """sum_f contact_f * |v_f,xy|^2: feet sliding while in stance."""
+    return (x.foot_contact * (x.foot_vel_xy**2).sum(axis=-1)).sum(axis=-1)
+
+
+def dof_pos_limits_l1(x: RewardInputs) -> Array:
+    """sum_j of how far q_j lies outside its soft limits (rad)."""
+    xp = _xp(x.joint_pos)
+    below = xp.maximum(x.joint_pos_limits[..., 0] - x.joint_pos, 0.0)
+    above = xp.maximum(x.joint_pos - x.joint_pos_limits[..., 1], 0.0)
+    return (below + above).sum(axis=-1)
+
+
+def undesired_contacts_count(x: RewardInputs) -> Array:
+    """Number of hip, thigh, calf and head bodies touching the floor."""
+    return x.undesired_contacts * 1.0
+
+
+def feet_air_time_sum(x: RewardInputs, threshold_s: float = 0.5, min_command_mps: float = 0.1) -> Array:
+    """sum_f (t_air,f - threshold) at touch-down, only while |v_cmd,xy| > min_command (Isaac Lab's term)."""
+    xp = _xp(x.command)
+    gain = ((x.foot_air_time_s - threshold_s) * x.foot_first_contact).sum(axis=-1)
+    moving = xp.sqrt((x.command[..., :2] ** 2).sum(axis=-1)) > min_command_mps
+    return gain * moving
+
+
+TERMS: dict[str, Callable[..., Array]] = {
+    f.__name__: f
+    for f in (
+        track_lin_vel_xy_exp,
+        track_ang_vel_z_exp,
+        energy_adaptive,
+        mech_power_l1,
+        lin_vel_z_l2,
+        ang_vel_xy_l2,
+        flat_orientation_l2,
+        joint_torques_l2,
+        joint_vel_l2,
+        joint_acc_l2,
+        action_rate_l2,
+        action_smoothness_1_l2,
+        action_smoothness_2_l2,
+        feet_slip_l2,
+        dof_pos_limits_l1,
+        undesired_contacts_count,
+        feet_air_time_sum,
+    )
+}

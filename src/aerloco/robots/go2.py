@@ -1,0 +1,23 @@
+"""Unitree Go2: standing pose and gains of the AER tutorial (Isaac Lab's Go2 actuator config)."""
+
+from aerloco.robots.spec import RobotSpec
+
+GO2 = RobotSpec(
+    name="go2",
+    menagerie_name="unitree_go2",
+    base_body="base",
+    foot_geoms=("FL", "FR", "RL", "RR"),
+    default_joint_pos_rad={
+        r".*L_hip_joint": 0.1,
+        r".*R_hip_joint": -0.1,
+        r"F[LR]_thigh_joint": 0.8,
+        r"R[LR]_thigh_joint": 1.0,
+        r".*_calf_joint": -1.5,
+    },
+    kp_nm_per_rad=25.0,
+    kd_nm_s_per_rad=0.5,
+    action_scale_rad=0.25,
+    init_base_height_m=0.34,
+    undesired_contact_bodies=(r"_hip$", r"_thigh$", r"_calf$"),
+    head_min_x_m=0.2,  # the cylinder and sphere at x = 0.285 / 0.293 m are the head
+)

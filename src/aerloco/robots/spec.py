@@ -1,0 +1,241 @@
+"""Robot specs and the MjSpec edits that turn a Menagerie model into a training model.
+
+A `RobotSpec` holds every robot-specific number (standing pose, PD gains, foot geoms, which bodies may
+not touch the ground). `build_model` loads the robot's Menagerie scene through `mujoco_menagerie` and
+edits it with `mujoco.MjSpec`: torque motors become PD position servos whose force limits are the
+motors' original control ranges, visual meshes are dropped (kept with `keep_visuals=True` for
+rendering), and only the foot spheres collide with the floor. Nothing is assumed about joint order:
+`RobotModel.joint_names` is read from the compiled model's actuators.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+
+class RobotModelError(RuntimeError):
+    """The robot's Menagerie files are missing or the spec does not match the model."""
+
+
+@dataclass(kw_only=True, frozen=True)
+class PhysicsConfig:
+    """Solver settings of the training model."""
+
+    timestep_s: float = 0.005
+    solver_iterations: int = 4
+    line_search_iterations: int = 6
+    foot_condim: int = 3  # normal + 2 tangential friction directions
+    cone: str = "pyramidal"  # "pyramidal" or "elliptic"
+
+
+@dataclass(kw_only=True, frozen=True)
+class RobotSpec:
+    """Everything robot-specific. Joint patterns are regular expressions over joint names."""
+
+    name: str
+    menagerie_name: str
+    scene_entry: str = "scene"
+    base_body: str
+    foot_geoms: tuple[str, ...]  # policy foot order, e.g. FL, FR, RL, RR
+    default_joint_pos_rad: dict[str, float]  # pattern -> standing angle
+    kp_nm_per_rad: float
+    kd_nm_s_per_rad: float
+    action_scale_rad: float  # joint target = default + scale * action
+    init_base_height_m: float
+    joint_damping_nm_s_per_rad: float = 0.0  # passive, on top of kd
+    joint_frictionloss_nm: float = 0.0
+    # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
+    undesired_contact_bodies: tuple[str, ...] = ()
+    # Base collision geoms whose centre lies forward of this x (m, base frame) form the head: an
+    # undesired contact. The others form the trunk: touching the floor terminates the episode.
+    head_min_x_m: float = float("inf")
+
+
+@dataclass(kw_only=True, frozen=True)
+class RobotModel:
+    """A compiled training model plus the indices the env needs, all in actuator (policy) order."""
+
+    spec: RobotSpec
+    mj_model: mujoco.MjModel
+    joint_names: tuple[str, ...]
+    qpos_adr: np.ndarray  # [J] qpos index of each actuated joint
+    qvel_adr: np.ndarray  # [J]
+    default_joint_pos_rad: np.ndarray  # [J]
+    joint_range_rad: np.ndarray  # [J, 2]
+    torque_limit_nm: np.ndarray  # [J]
+    base_body_id: int
+    foot_geom_ids: np.ndarray  # [F]
+    foot_radius_m: np.ndarray  # [F]
+    trunk_geom_ids: np.ndarray  # geoms whose floor contact terminates
+    undesired_geom_ids: np.ndarray  # geoms whose floor contact is penalised
+    undesired_geom_group: np.ndarray  # body index of each undesired geom, to count bodies not geoms
+    num_undesired_bodies: int
+    floor_geom_id: int
+
+    @property
+    def total_mass_kg(self) -> float:
+        return float(self.mj_model.body_subtreemass[0])
+
+    @property
+    def num_joints(self) -> int:
+        return len(self.joint_names)
+
+
+def load_spec(robot: RobotSpec) -> mujoco.MjSpec:
+    """Parses the robot's Menagerie scene, with a one-line error naming MENAGERIE_ROOT when absent."""
+    import mujoco_menagerie
+
+    try:
+        return mujoco_menagerie.get(robot.menagerie_name).spec(robot.scene_entry)
+    except (mujoco_menagerie.MenagerieError, FileNotFoundError, ValueError, OSError) as err:
+        raise RobotModelError(
+            f"cannot load Menagerie model {robot.menagerie_name!r} ({err}); set MENAGERIE_ROOT to a folder "
+            f"holding {robot.menagerie_name}/ (for example the repository's ../shared/menagerie) or allow "
+            "mujoco-menagerie to download it"
+        ) from None
+
+
+def build_model(
+    robot: RobotSpec, physics: PhysicsConfig | None = None, keep_visuals: bool = False
+) -> RobotModel:
+    """Builds the training (or, with `keep_visuals`, rendering) model of `robot`."""
+    physics = physics or PhysicsConfig()
+    spec = load_spec(robot)
+    _set_options(spec, physics)
+    _set_joints(spec, robot)
+    limits = _to_position_servos(spec, robot)
+    if not keep_visuals:
+        _drop_visual_meshes(spec)
+    floor = _feet_only_collisions(spec, robot, physics)
+    mj_model = spec.compile()
+    return _index(robot, mj_model, limits, floor)
+
+
+def _set_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
+    cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
+    spec.option.timestep = physics.timestep_s
+    spec.option.iterations = physics.solver_iterations
+    spec.option.ls_iterations = physics.line_search_iterations
+    spec.option.cone = cones[physics.cone]
+
+
+def _set_joints(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
+    for joint in spec.joints:
+        if joint.type == mujoco.mjtJoint.mjJNT_FREE:
+            continue
+        joint.damping = [robot.joint_damping_nm_s_per_rad, 0.0, 0.0]  # linear coefficient only
+        joint.frictionloss = robot.joint_frictionloss_nm
+
+
+def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec) -> dict[str, float]:
+    """Replaces torque motors by PD servos; returns each actuator's torque limit (its old ctrlrange)."""
+    limits = {}
+    for act in spec.actuators:
+        limit = float(np.max(np.abs(act.ctrlrange)))
+        if limit <= 0:
+            raise RobotModelError(f"actuator {act.name!r} has no ctrlrange to take its torque limit from")
+        limits[act.name] = limit
+        act.set_to_position(kp=robot.kp_nm_per_rad, kv=robot.kd_nm_s_per_rad)
+        act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
+        act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
+        act.forcerange = np.array([-limit, limit])
+    return limits
+
+
+def _drop_visual_meshes(spec: mujoco.MjSpec) -> None:
+    for geom in list(spec.geoms):
+        if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+
+
+def _feet_only_collisions(spec: mujoco.MjSpec, robot: RobotSpec, physics: PhysicsConfig) -> str:
+    """Only foot-floor pairs collide: feet have contype 1, the floor conaffinity 1, the rest nothing."""
+    floor = None
+    for geom in spec.geoms:
+        if geom.parent.name == "world" and geom.type == mujoco.mjtGeom.mjGEOM_PLANE:
+            floor = geom.name or "floor"
+            geom.name = floor
+            geom.contype, geom.conaffinity = 0, 1
+        elif geom.name in robot.foot_geoms:
+            geom.contype, geom.conaffinity = 1, 0
+            geom.condim = physics.foot_condim
+        else:
+            geom.contype, geom.conaffinity = 0, 0
+    if floor is None:
+        raise RobotModelError(f"scene {robot.scene_entry!r} of {robot.menagerie_name!r} has no floor plane")
+    return floor
+
+
+def _resolve_pattern_values(names: tuple[str, ...], table: dict[str, float], what: str) -> np.ndarray:
+    out = np.full(len(names), np.nan)
+    for pattern, value in table.items():
+        hits = [i for i, n in enumerate(names) if re.fullmatch(pattern, n)]
+        if not hits:
+            raise RobotModelError(f"{what} pattern {pattern!r} matches no joint of {names}")
+        out[hits] = value
+    missing = [n for n, v in zip(names, out, strict=True) if np.isnan(v)]
+    if missing:
+        raise RobotModelError(f"{what} gives no value for joints {missing}")
+    return out
+
+
+def _index(robot: RobotSpec, m: mujoco.MjModel, limits: dict[str, float], floor: str) -> RobotModel:
+    def name(obj: mujoco.mjtObj, i: int) -> str:
+        return mujoco.mj_id2name(m, obj, i) or ""
+
+    act_names = [name(mujoco.mjtObj.mjOBJ_ACTUATOR, i) for i in range(m.nu)]
+    joint_ids = m.actuator_trnid[:, 0]
+    joint_names = tuple(name(mujoco.mjtObj.mjOBJ_JOINT, j) for j in joint_ids)
+    base_id = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, robot.base_body)
+    if base_id < 0:
+        raise RobotModelError(f"base body {robot.base_body!r} not in {robot.menagerie_name}")
+    foot_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in robot.foot_geoms])
+    if (foot_ids < 0).any():
+        raise RobotModelError(f"foot geoms {robot.foot_geoms} not all in {robot.menagerie_name}")
+    trunk, undesired, group = _contact_geoms(robot, m, base_id, name)
+    return RobotModel(
+        spec=robot,
+        mj_model=m,
+        joint_names=joint_names,
+        qpos_adr=m.jnt_qposadr[joint_ids].copy(),
+        qvel_adr=m.jnt_dofadr[joint_ids].copy(),
+        default_joint_pos_rad=_resolve_pattern_values(joint_names, robot.default_joint_pos_rad, "standing pose"),
+        joint_range_rad=m.jnt_range[joint_ids].copy(),
+        torque_limit_nm=np.array([limits[a] for a in act_names]),
+        base_body_id=base_id,
+        foot_geom_ids=foot_ids,
+        foot_radius_m=m.geom_size[foot_ids, 0].copy(),
+        trunk_geom_ids=trunk,
+        undesired_geom_ids=undesired,
+        undesired_geom_group=group,
+        num_undesired_bodies=int(group.max() + 1) if len(group) else 0,
+        floor_geom_id=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, floor),
+    )
+
+
+def _contact_geoms(robot: RobotSpec, m: mujoco.MjModel, base_id: int, name) -> tuple[np.ndarray, ...]:
+    """Splits the robot's collision geoms (group 3 in Menagerie) into trunk and undesired sets."""
+    trunk, undesired, owners = [], [], []
+    collision = [g for g in range(m.ngeom) if m.geom_group[g] == 3 and m.geom_bodyid[g] != 0]
+    for g in collision:
+        body = int(m.geom_bodyid[g])
+        if mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) in robot.foot_geoms:
+            continue
+        if body == base_id:
+            if m.geom_pos[g, 0] > robot.head_min_x_m:
+                undesired.append(g)
+                owners.append(("head", body))
+            else:
+                trunk.append(g)
+        elif any(re.search(p, name(mujoco.mjtObj.mjOBJ_BODY, body)) for p in robot.undesired_contact_bodies):
+            undesired.append(g)
+            owners.append(("body", body))
+    labels = {o: i for i, o in enumerate(dict.fromkeys(owners))}
+    group = np.array([labels[o] for o in owners], dtype=np.int32)
+    return np.array(trunk, dtype=np.int32), np.array(undesired, dtype=np.int32), group
