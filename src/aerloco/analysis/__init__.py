@@ -1,0 +1,54 @@
+"""Evaluation analysis: cost of transport, gait statistics and labels, plots, HTML report."""
+
+from aerloco.analysis.cot import SpeedRunSummary, cost_of_transport, summarise_speed_run
+from aerloco.analysis.gait import (
+    FEET,
+    GAIT_LABELS,
+    GaitStats,
+    PhaseEstimate,
+    classify_gait,
+    clean_contacts,
+    duty_factors,
+    foot_stride_frequency_hz,
+    gait_stats,
+    phase_offsets,
+    stride_frequency_hz,
+    touchdown_frames,
+)
+from aerloco.analysis.plots import plot_cot_vs_speed, plot_gait_diagram, plot_gait_map, plot_training_curves
+from aerloco.analysis.report import (
+    PolicyResults,
+    SpeedResult,
+    load_results,
+    save_results,
+    speed_result_from_rollout,
+    write_report,
+)
+
+__all__ = [
+    "FEET",
+    "GAIT_LABELS",
+    "GaitStats",
+    "PhaseEstimate",
+    "PolicyResults",
+    "SpeedResult",
+    "SpeedRunSummary",
+    "classify_gait",
+    "clean_contacts",
+    "cost_of_transport",
+    "duty_factors",
+    "foot_stride_frequency_hz",
+    "gait_stats",
+    "load_results",
+    "phase_offsets",
+    "plot_cot_vs_speed",
+    "plot_gait_diagram",
+    "plot_gait_map",
+    "plot_training_curves",
+    "save_results",
+    "speed_result_from_rollout",
+    "stride_frequency_hz",
+    "summarise_speed_run",
+    "touchdown_frames",
+    "write_report",
+]

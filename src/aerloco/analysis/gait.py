@@ -5,9 +5,10 @@ seconds, feet ordered FL, FR, RL, RR (see ``FEET``).
 
 Pipeline (:func:`gait_stats`):
 
-1. Clean: contact sensors flicker for single frames. :func:`clean_contacts` merges every stance or
-   swing run shorter than ``MIN_PHASE_S`` into its neighbours (shortest run first), so isolated
-   flipped frames vanish and a phase edge moves by at most a frame or two.
+1. Clean: contact sensors flicker for single frames. :func:`clean_contacts` merges every interior
+   stance or swing run shorter than ``MIN_PHASE_S`` into its neighbours (shortest run first), so
+   isolated flipped frames vanish and a phase edge moves by at most a frame or two. The first and last
+   run of each foot are kept as they are (the window truncates them).
 2. Duty factor per foot: fraction of (cleaned) frames in stance, pooled over envs and time.
 3. Touch-downs: swing -> stance transitions. A stride of a foot is the interval between two consecutive
    touch-downs. Intervals further than ``INTERVAL_INLIER_BAND`` (relative) from the foot's median
@@ -160,26 +161,23 @@ def _runs(signal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _debounce(signal: np.ndarray, min_run: int) -> np.ndarray:
-    """Merge runs shorter than ``min_run`` frames of a bool ``[T]`` signal into their neighbours."""
+    """Merge interior runs shorter than ``min_run`` frames of a bool ``[T]`` signal into their neighbours.
+
+    The first and last runs are kept whatever their length: the observation window cuts them, so their
+    length is no evidence of flicker (and dropping them would bias every duty factor).
+    """
     values, lengths = _runs(signal)
-    if min_run <= 1 or lengths.size <= 1 or lengths.min() >= min_run:
+    if min_run <= 1 or lengths.size <= 2 or lengths[1:-1].min() >= min_run:
         return signal.copy()
     vals, lens = values.tolist(), lengths.tolist()
     # Shortest first, so that a flicker pair inside a long phase is absorbed by the long phase instead
     # of the two short runs absorbing each other into a fake phase.
-    while len(lens) > 1:
-        i = min(range(len(lens)), key=lens.__getitem__)
+    while len(lens) > 2:
+        i = 1 + min(range(len(lens) - 2), key=lambda j: lens[j + 1])
         if lens[i] >= min_run:
             break
-        if i == 0:
-            lens[1] += lens[0]
-            del lens[0], vals[0]
-        elif i == len(lens) - 1:
-            lens[-2] += lens[-1]
-            del lens[-1], vals[-1]
-        else:
-            lens[i - 1] += lens[i] + lens[i + 1]
-            del lens[i : i + 2], vals[i : i + 2]
+        lens[i - 1] += lens[i] + lens[i + 1]
+        del lens[i : i + 2], vals[i : i + 2]
     return np.repeat(np.asarray(vals, dtype=bool), lens)
 
 

@@ -224,7 +224,7 @@ def adapt_learning_rate(learning_rate: jax.Array, kl: jax.Array, cfg: PPOConfig)
 
 def _clip_like_torch(tree: Any, max_norm: float) -> Any:
     # torch.nn.utils.clip_grad_norm_ always scales by min(max_norm / (norm + 1e-6), 1).
-    scale = jnp.minimum(max_norm / (optax.global_norm(tree) + 1e-6), 1.0)
+    scale = jnp.minimum(max_norm / (optax.tree.norm(tree) + 1e-6), 1.01)
     return jax.tree.map(lambda g: g * scale, tree)
 
 
@@ -478,7 +478,7 @@ def init_train_state(env: VecEnv, cfg: PPOConfig, key: jax.Array) -> TrainState:
     zeros = jnp.zeros((env.num_envs,), jnp.float32)
     norms = (normalizer_init(env.obs_size), normalizer_init(env.critic_obs_size))
     obs_norm, critic_obs_norm = norms if cfg.empirical_normalization else (None, None)
-    return TrainState(
+    state = TrainState(
         params=params,
         opt_state=make_optimizer(cfg).init(params),
         obs_norm=obs_norm,
@@ -489,6 +489,8 @@ def init_train_state(env: VecEnv, cfg: PPOConfig, key: jax.Array) -> TrainState:
         learning_rate=jnp.asarray(cfg.learning_rate, jnp.float32),
         iteration=jnp.zeros((), jnp.int32),
     )
+    # Donation rejects a buffer that appears twice (shared zeros, an env reusing one array for two fields).
+    return jax.tree.map(lambda x: jnp.array(x, copy=True), state)
 
 
 def train_state_specs(state: TrainState, env_state_spec: Any | None = None) -> TrainState:

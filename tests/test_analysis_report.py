@@ -1,0 +1,179 @@
+"""results.json round trip and the HTML report for a tiny synthetic two-policy study."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aerloco.analysis.report import (
+    SpeedResult,
+    load_results,
+    save_results,
+    speed_result_from_rollout,
+    write_report,
+)
+
+DT_S = 0.02
+MASS_KG = 15.0
+T_FRAMES = 200  # 4 s
+TROT = ((0, 10, 10, 0), 12, 20)  # 2.5 Hz, duty 0.6
+WALK = ((0, 20, 30, 10), 30, 40)  # 1.25 Hz, duty 0.75
+
+
+def pattern(offsets: tuple[int, ...], stance: int, period: int) -> np.ndarray:
+    k = np.arange(T_FRAMES)[:, None]
+    return (k - np.asarray(offsets)[None, :]) % period < stance
+
+
+def rollout(gait: tuple | None, vx_mps: float, power_w: float, command_vx: float) -> SpeedResult:
+    contacts = np.ones((T_FRAMES, 4), dtype=bool) if gait is None else pattern(*gait)
+    return speed_result_from_rollout(
+        contacts,
+        np.full(T_FRAMES, vx_mps),
+        np.full(T_FRAMES, power_w),
+        MASS_KG,
+        command_vx,
+        fell=False,
+        dt=DT_S,
+    )
+
+
+@pytest.fixture(scope="module")
+def study() -> dict[str, list[SpeedResult]]:
+    return {
+        # CoT at 0.5 m/s, 73.575 W: 73.575 / (15 * 9.81 * 0.5) = 1.000; at 1.0 m/s, 294.3 W: 2.000.
+        "aer": [
+            rollout(None, 0.0, 40.0, 0.0),
+            rollout(WALK, 0.5, 73.575, 0.5),
+            rollout(TROT, 1.0, 294.3, 1.0),
+        ],
+        "baseline": [rollout(TROT, 0.45, 147.15, 0.5), rollout(TROT, 0.9, 264.87, 1.0)],
+    }
+
+
+def test_speed_result_from_rollout_values(study: dict[str, list[SpeedResult]]) -> None:
+    stand, walk, trot = study["aer"]
+    assert math.isnan(stand.cot) and stand.gait.label == "stand"
+    assert walk.gait.label == "walk" and walk.cot == pytest.approx(1.0, rel=1e-12)
+    assert trot.gait.label == "trot" and trot.cot == pytest.approx(2.0, rel=1e-12)
+    assert trot.gait.stride_hz == pytest.approx(2.5, rel=1e-12)
+    # baseline at 0.5: |0.45 - 0.5| = 0.05 m/s; 147.15 / (15 * 9.81 * 0.45) = 2.2222
+    base = study["baseline"][0]
+    assert base.tracking_error == pytest.approx(0.05, rel=1e-9)
+    assert base.cot == pytest.approx(147.15 / (MASS_KG * 9.81 * 0.45), rel=1e-12)
+
+
+def test_speed_result_drops_fallen_envs_and_warmup() -> None:
+    # Env 0 trots; env 1 fell (lying still, all feet down). Warm-up: the first 1 s runs at 0 m/s.
+    contacts = np.stack([pattern(*TROT), np.ones((T_FRAMES, 4), dtype=bool)])
+    vel = np.full((2, T_FRAMES), 1.0)
+    vel[:, :50] = 0.0
+    power = np.full((2, T_FRAMES), 294.3)
+    r = speed_result_from_rollout(
+        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=1.0
+    )
+    assert r.survival == 0.5
+    assert r.measured_vx == pytest.approx(1.0, rel=1e-12)
+    assert r.cot == pytest.approx(2.0, rel=1e-12)
+    assert r.gait.label == "trot"
+    with pytest.raises(ValueError, match="warmup_s"):
+        speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
+
+
+def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
+    meta = {"checkpoint": "runs/aer/ckpt_100", "seed": np.int64(3), "lambda": np.float32(0.5)}
+    path = save_results(tmp_path / "sub" / "results.json", "aer", study["aer"], meta)
+    text = path.read_text()
+    # Strict JSON: nan (stand CoT, stand phases) is null, never the non-standard NaN token.
+    doc = json.loads(text, parse_constant=lambda token: pytest.fail(f"non-strict JSON token {token}"))
+    assert set(doc) == {"policy", "meta", "speeds"}
+    assert doc["policy"] == "aer" and doc["meta"]["seed"] == 3 and len(doc["speeds"]) == 3
+    assert doc["speeds"][0]["cot"] is None
+    assert doc["speeds"][2]["gait"]["label"] == "trot"
+    loaded = load_results(path)
+    assert loaded.policy == "aer"
+    assert loaded.meta == {"checkpoint": "runs/aer/ckpt_100", "seed": 3, "lambda": 0.5}
+    assert len(loaded.speeds) == 3
+    for got, want in zip(loaded.speeds, study["aer"], strict=True):
+        assert isinstance(got, SpeedResult)
+        np.testing.assert_equal(got.to_dict(), want.to_dict())  # nan == nan here
+    assert math.isnan(loaded.speeds[0].cot)
+
+
+def test_load_results_rejects_other_json(tmp_path: Path) -> None:
+    path = tmp_path / "x.json"
+    path.write_text('{"rows": []}')
+    with pytest.raises(ValueError, match="not a results file"):
+        load_results(path)
+
+
+class _Tables(HTMLParser):
+    """Collects table cell text per table, and img src attributes."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tables: list[list[list[str]]] = []
+        self.images: list[str] = []
+        self.headings: list[str] = []
+        self._in_cell = self._in_h2 = False
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        if tag == "table":
+            self.tables.append([])
+        elif tag == "tr":
+            self.tables[-1].append([])
+        elif tag in ("td", "th"):
+            self.tables[-1][-1].append("")
+            self._in_cell = True
+        elif tag == "img":
+            self.images.append(dict(attrs)["src"] or "")
+        elif tag == "h2":
+            self.headings.append("")
+            self._in_h2 = True
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag in ("td", "th"):
+            self._in_cell = False
+        elif tag == "h2":
+            self._in_h2 = False
+
+    def handle_data(self, data: str) -> None:
+        if self._in_cell:
+            self.tables[-1][-1][-1] += data
+        elif self._in_h2:
+            self.headings[-1] += data
+
+
+def test_write_report(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
+    metrics = [
+        {"env_steps": 1000 * i, "mean_reward": float(i), "action_std": 1.0 / (i + 1)} for i in range(5)
+    ]
+    report = write_report(tmp_path / "out", study, "AER <study>", training_metrics={"aer": metrics})
+    assert report == tmp_path / "out" / "report.html"
+    text = report.read_text()
+    assert "<title>AER &lt;study&gt;</title>" in text
+    parsed = _Tables()
+    parsed.feed(text)
+    # cot_vs_speed, gait_map, training curves of "aer": embedded PNGs, no external file references.
+    assert len(parsed.images) == 3
+    for src in parsed.images:
+        assert src.startswith("data:image/png;base64,")
+        assert base64.b64decode(src.split(",", 1)[1]).startswith(b"\x89PNG\r\n\x1a\n")
+    assert parsed.headings == ["aer", "baseline"]
+    aer, baseline = parsed.tables
+    assert len(aer) == 1 + 3 and len(baseline) == 1 + 2
+    assert aer[0][0].startswith("cmd v") and aer[0][-1] == "stride [Hz]"
+    # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz
+    assert aer[1] == ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00"]
+    assert aer[2] == ["0.50", "0.500", "0.000", "100%", "73.6", "1.000", "walk", "0.75", "1.25"]
+    assert aer[3] == ["1.00", "1.000", "0.000", "100%", "294.3", "2.000", "trot", "0.60", "2.50"]
+    # 264.87 / (15 * 9.81 * 0.9) = 2.000; |0.9 - 1.0| = 0.1
+    assert baseline[2] == ["1.00", "0.900", "0.100", "100%", "264.9", "2.000", "trot", "0.60", "2.50"]
+    for png in ("cot_vs_speed.png", "gait_map.png", "training_aer.png"):
+        assert (tmp_path / "out" / png).stat().st_size > 1000

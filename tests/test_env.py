@@ -1,0 +1,118 @@
+"""The batched MJX env: agreement with MuJoCo C, standing, terminations, resets, determinism."""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from aerloco.envs.commands import widen_ranges
+from aerloco.envs.config import CurriculumConfig, EnvConfig
+from aerloco.envs.locomotion import LocomotionEnv
+from aerloco.rewards.presets import aer_seed
+from aerloco.robots import GO2, PhysicsConfig, build_model
+
+
+@pytest.fixture(scope="module")
+def env(go2_model):
+    # 0.2 s episodes (10 control steps) so that time-outs happen within the test.
+    return LocomotionEnv(go2_model, EnvConfig(num_envs=4, episode_length_s=0.2), aer_seed())
+
+
+@pytest.fixture(scope="module")
+def step(env):
+    return jax.jit(env.step)
+
+
+def test_mjx_step_matches_mujoco_c():
+    # A converged solver removes the iteration-count differences between the two implementations;
+    # what remains is float32 round-off: measured 1.6e-4 rad / 3.8e-3 rad/s after 50 steps.
+    robot = build_model(GO2, PhysicsConfig(solver_iterations=50, line_search_iterations=20))
+    m = robot.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[2] = 0.27
+    d.qpos[robot.qpos_adr] = robot.default_joint_pos_rad
+    d.ctrl[:] = robot.default_joint_pos_rad + 0.2 * np.sin(np.arange(12))
+    mx, dx = mjx.put_model(m), mjx.put_data(m, d)
+    mjx_step = jax.jit(mjx.step)
+    for _ in range(50):
+        mujoco.mj_step(m, d)
+        dx = mjx_step(mx, dx)
+    assert d.ncon == 4
+    np.testing.assert_allclose(np.asarray(dx.qpos), d.qpos, atol=1e-3)
+    np.testing.assert_allclose(np.asarray(dx.qvel), d.qvel, atol=2e-2)
+
+
+def test_zero_action_stands_for_two_seconds(go2_model):
+    env = LocomotionEnv(go2_model, EnvConfig(num_envs=2), aer_seed())
+    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
+    run = jax.jit(lambda s: jax.lax.scan(lambda s, _: (env.step(s, jnp.zeros((2, 12))), s.data.qpos[:, 2]), s, None, 100))
+    state, heights = run(state)
+    assert not bool(state.terminated.any())
+    assert float(heights.min()) > 0.2  # standing height is ~0.27 m
+    assert state.obs.shape == (2, 48) and state.critic_obs.shape == (2, 56)
+    np.testing.assert_allclose(np.asarray(state.memory.foot_contact), 1.0)
+
+
+def test_flipped_robot_terminates_and_is_reset(env, step):
+    state = env.reset(jax.random.PRNGKey(1))
+    upside_down = jnp.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about x
+    qpos = state.data.qpos.at[0, 3:7].set(upside_down).at[0, 2].set(0.05)
+    state = state._replace(data=state.data.replace(qpos=qpos))
+    state = step(state, jnp.zeros((4, 12)))
+    assert state.terminated.tolist() == [True, False, False, False]
+    assert not bool(state.time_out.any())
+    assert float(state.data.qpos[0, 2]) > 0.2 and int(state.memory.step_count[0]) == 0
+
+
+def test_time_outs_are_flagged_apart_from_failures(env, step):
+    state = env.reset(jax.random.PRNGKey(2))
+    for i in range(10):
+        state = step(state, jnp.zeros((4, 12)))
+        assert bool(state.time_out.all()) == (i == 9)
+    assert not bool(state.terminated.any())
+    assert int(state.memory.step_count.max()) == 0  # all were reset
+
+
+def test_nonfinite_env_is_reset_and_counted(env, step):
+    state = env.reset(jax.random.PRNGKey(3))
+    qvel = state.data.qvel.at[2, 0].set(jnp.nan)
+    state = step(state._replace(data=state.data.replace(qvel=qvel)), jnp.zeros((4, 12)))
+    assert state.metrics["nonfinite"].tolist() == [0.0, 0.0, 1.0, 0.0]
+    assert state.terminated.tolist() == [False, False, True, False]
+    assert bool(jnp.isfinite(state.data.qvel).all()) and bool(jnp.isfinite(state.obs).all())
+    assert bool(jnp.isfinite(state.reward).all())
+
+
+def test_same_seed_gives_identical_states(env, step):
+    def roll(seed):
+        s = env.reset(jax.random.PRNGKey(seed))
+        for _ in range(3):
+            s = step(s, 0.5 * jnp.ones((4, 12)))
+        return s
+
+    a, b, c = roll(4), roll(4), roll(5)
+    assert all(bool((x == y).all()) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b), strict=True))
+    assert not bool((a.data.qpos == c.data.qpos).all())
+
+
+def test_reward_metrics_cover_every_term(env, step):
+    state = step(env.reset(jax.random.PRNGKey(6)), jnp.zeros((4, 12)))
+    for name in aer_seed().weights:
+        assert f"reward/{name}" in state.metrics
+    # The energy contribution is dt * 0.5 * R_en with R_en in (0, 1].
+    assert 0.0 < float(state.metrics["reward/energy_adaptive"].min()) <= 0.02 * 0.5
+
+
+def test_curriculum_widens_and_clamps():
+    cfg = CurriculumConfig(limit_lin_vel_x_mps=(-1.0, 1.15), limit_lin_vel_y_mps=(-1.0, 1.0))
+    ranges = jnp.array([[-1.0, 1.0], [-0.95, 0.95], [-1.0, 1.0]])
+    # 2.3 / s is below 0.8 * 3.0 = 2.4: unchanged.
+    assert bool((widen_ranges(ranges, 2.3, 3.0, cfg) == ranges).all())
+    wider = widen_ranges(ranges, 2.5, 3.0, cfg)
+    np.testing.assert_allclose(wider, [[-1.0, 1.1], [-1.0, 1.0], [-1.0, 1.0]], atol=1e-6)
+    np.testing.assert_allclose(widen_ranges(wider, 2.5, 3.0, cfg), [[-1.0, 1.15], [-1.0, 1.0], [-1.0, 1.0]], atol=1e-6)
+    off = CurriculumConfig(enabled=False)
+    assert bool((widen_ranges(ranges, 3.0, 3.0, off) == ranges).all())

@@ -1,0 +1,150 @@
+"""Reward terms against hand computations, the energy clipping, and the AER composition."""
+
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from aerloco.rewards import TERMS, RewardInputs, aer_combine, combine, energy_reward, split_terms
+from aerloco.rewards.compose import RewardConfig, reward_and_terms
+from aerloco.rewards.presets import aer_paper, aer_seed, velocity
+
+
+def inputs(**overrides) -> RewardInputs:
+    j = 2  # two joints keep the hand arithmetic short
+    base = dict(
+        base_lin_vel_b=np.array([1.0, 0.2, 0.1]),
+        base_ang_vel_b=np.array([0.3, -0.4, 0.5]),
+        projected_gravity=np.array([0.1, -0.2, -0.97]),
+        command=np.array([1.5, 0.0, 0.0]),
+        joint_pos=np.array([0.5, -2.0]),
+        joint_vel=np.array([2.0, -3.0]),
+        joint_vel_prev=np.array([1.0, -1.0]),
+        joint_torque=np.array([4.0, 5.0]),
+        joint_pos_limits=np.array([[-1.0, 0.4], [-1.9, 0.0]]),
+        action=np.array([0.2, -0.4]),
+        last_action=np.array([0.1, 0.0]),
+        last_last_action=np.array([0.0, 0.1]),
+        foot_contact=np.array([1.0, 0.0]),
+        foot_first_contact=np.array([1.0, 0.0]),
+        foot_air_time_s=np.array([0.7, 0.3]),
+        foot_vel_xy=np.array([[0.3, 0.4], [2.0, 0.0]]),
+        undesired_contacts=np.array(2.0),
+        step_count=np.array(5),
+        dt_s=0.02,
+        action_scale_rad=0.25,
+    )
+    assert len(base["joint_pos"]) == j
+    return RewardInputs(**(base | overrides))
+
+
+# Each expected value is worked out by hand from `inputs()` above.
+CASES = {
+    "track_lin_vel_xy_exp": np.exp(-((1.5 - 1.0) ** 2 + 0.2**2) / 0.25),  # err^2 = 0.29
+    "track_ang_vel_z_exp": np.exp(-(0.5**2) / 0.25),
+    # power = |4*2| + |5*-3| = 23 W; scale = 1000 * max(1.0, .2) + 500 * max(0.5, .2) = 1250
+    "energy_adaptive": np.exp(-23.0 / 1250.0),
+    "mech_power_l1": 23.0,
+    "lin_vel_z_l2": 0.01,
+    "ang_vel_xy_l2": 0.09 + 0.16,
+    "flat_orientation_l2": 0.01 + 0.04,
+    "joint_torques_l2": 16.0 + 25.0,
+    "joint_vel_l2": 4.0 + 9.0,
+    "joint_acc_l2": (1.0 / 0.02) ** 2 + (2.0 / 0.02) ** 2,  # 2500 + 10000
+    "action_rate_l2": 0.01 + 0.16,
+    "action_smoothness_1_l2": 0.25**2 * (0.01 + 0.16),
+    # a - 2 a' + a'' = (0.2 - 0.2 + 0, -0.4 - 0 + 0.1) = (0, -0.3)
+    "action_smoothness_2_l2": 0.25**2 * 0.09,
+    "feet_slip_l2": 1.0 * (0.09 + 0.16),  # only the first foot is in stance
+    # joint 0 is 0.1 above 0.4; joint 1 is 0.1 below -1.9
+    "dof_pos_limits_l1": 0.2,
+    "undesired_contacts_count": 2.0,
+    "feet_air_time_sum": 0.7 - 0.5,  # only foot 0 touched down; |v_cmd| = 1.5 > 0.1
+}
+
+
+def test_every_term_has_a_hand_case():
+    assert sorted(CASES) == sorted(TERMS)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_term_matches_hand_value(name):
+    assert float(TERMS[name](inputs())) == pytest.approx(CASES[name], rel=1e-6)
+
+
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_term_is_the_same_on_jax_arrays_and_in_batches(name):
+    x = inputs()
+    batched = RewardInputs(
+        *[v if isinstance(v, float) else jnp.stack([jnp.asarray(v)] * 3) for v in x]
+    )
+    out = np.asarray(TERMS[name](batched))
+    assert out.shape == (3,)
+    np.testing.assert_allclose(out, CASES[name], rtol=1e-5)
+
+
+def test_smoothness_terms_are_off_right_after_reset():
+    assert TERMS["action_smoothness_1_l2"](inputs(step_count=np.array(0))) == 0.0
+    assert TERMS["action_smoothness_2_l2"](inputs(step_count=np.array(1))) == 0.0
+
+
+def test_energy_reward_clips_slow_speeds():
+    vel, tau = np.array([[1.0, 1.0]]), np.array([[100.0, 100.0]])  # 200 W
+    # |v_x| = 0.05 and |w_z| = 0 are raised to 0.2: scale = 1000*0.2 + 500*0.2 = 300
+    slow = energy_reward(vel, tau, np.array([0.05]), np.array([0.0]))
+    np.testing.assert_allclose(slow, np.exp(-200.0 / 300.0))
+    # a negative v_x counts by its magnitude: scale = 1000*2 + 500*0.2 = 2100
+    fast = energy_reward(vel, tau, np.array([-2.0]), np.array([0.1]))
+    np.testing.assert_allclose(fast, np.exp(-200.0 / 2100.0))
+    assert isinstance(slow, np.ndarray)
+    custom = energy_reward(vel, tau, np.array([0.0]), np.array([0.0]), sigma_lin=1.0, sigma_ang=1.0, clip_lin=1.0, clip_ang=1.0)
+    np.testing.assert_allclose(custom, np.exp(-200.0 / 2.0))
+
+
+def test_aer_combine():
+    np.testing.assert_allclose(aer_combine(np.array([2.0]), np.array([-0.1]), 0.2), 2.0 * np.exp(-0.5))
+    assert float(aer_combine(jnp.array(3.0), jnp.array(0.0), 0.2)) == 3.0
+
+
+def test_seed_split_puts_tracking_and_energy_positive_and_all_else_in_the_exponent():
+    positive, negative = split_terms(aer_seed().weights)
+    assert sorted(positive) == ["energy_adaptive", "track_ang_vel_z_exp", "track_lin_vel_xy_exp"]
+    assert len(negative) == 10 and not set(positive) & set(negative)
+
+
+def test_aer_step_reward_formula():
+    cfg = aer_seed()
+    x = inputs()
+    reward, contributions = reward_and_terms(cfg, x, dt_s=0.02)
+    pos = 3.0 * CASES["track_lin_vel_xy_exp"] + 1.5 * CASES["track_ang_vel_z_exp"] + 0.5 * CASES["energy_adaptive"]
+    neg = sum(w * CASES[n] for n, w in cfg.weights.items() if w < 0)
+    assert float(reward) == pytest.approx(0.02 * pos * np.exp(neg / 0.2), rel=1e-5)
+    assert float(contributions["track_lin_vel_xy_exp"]) == pytest.approx(0.02 * 3.0 * CASES["track_lin_vel_xy_exp"])
+
+
+def test_tracking_never_lands_in_the_exponent():
+    # With perfect tracking and huge penalties the reward is ~0; if tracking sat in the exponent it
+    # would be ~0 too, so check the other direction: zero penalties give dt * (sum of positive weights)
+    # exactly when tracking is perfect and the robot spends no power.
+    cfg = RewardConfig(
+        weights={"track_lin_vel_xy_exp": 3.0, "track_ang_vel_z_exp": 1.5, "energy_adaptive": 0.5, "lin_vel_z_l2": -1.0},
+        sigma_aux=0.2,
+    )
+    x = inputs(
+        base_lin_vel_b=np.array([1.5, 0.0, 0.0]),
+        base_ang_vel_b=np.array([0.0, 0.0, 0.0]),
+        joint_torque=np.zeros(2),
+    )
+    assert float(combine(cfg, {n: TERMS[n](x) for n in cfg.weights}, 0.02)) == pytest.approx(0.02 * 5.0)
+
+
+def test_paper_preset_has_no_temperature_and_additive_baseline_sums():
+    assert aer_paper().sigma_aux == 1.0
+    cfg = velocity(energy_weight_per_w=-1e-3)
+    terms = {n: TERMS[n](inputs()) for n in cfg.weights}
+    expected = 0.02 * sum(cfg.weights[n] * CASES[n] for n in cfg.weights)
+    assert float(combine(cfg, terms, 0.02)) == pytest.approx(expected, rel=1e-6)
+
+
+def test_unknown_term_is_an_error_listing_known_terms():
+    with pytest.raises(ValueError, match="unknown reward term.*track_lin_vel_xy_exp"):
+        RewardConfig(weights={"track_lin_vel": 1.0})

@@ -1,0 +1,61 @@
+"""The Go2 training model as built from Menagerie through MjSpec."""
+
+import mujoco
+import numpy as np
+import pytest
+
+from aerloco.robots import GO2, RobotModelError, build_model
+
+
+def test_actuators_are_pd_servos_with_the_motor_limits(go2_model):
+    m = go2_model.mj_model
+    np.testing.assert_allclose(m.actuator_gainprm[:, 0], 25.0)
+    np.testing.assert_allclose(m.actuator_biasprm[:, :3], np.tile([0.0, -25.0, -0.5], (12, 1)))
+    # Menagerie's motor ctrlrange: 23.7 N m hip and thigh, 45.43 N m calf.
+    np.testing.assert_allclose(go2_model.torque_limit_nm, [23.7, 23.7, 45.43] * 4)
+    np.testing.assert_allclose(m.actuator_forcerange[:, 1], [23.7, 23.7, 45.43] * 4)
+    assert not m.actuator_ctrllimited.any()
+
+
+def test_joint_order_comes_from_the_actuators(go2_model):
+    names = go2_model.joint_names
+    assert names[:3] == ("FL_hip_joint", "FL_thigh_joint", "FL_calf_joint") and len(names) == 12
+    expected = {"hip": 0.1, "thigh": 0.8, "calf": -1.5}
+    assert go2_model.default_joint_pos_rad[names.index("FR_hip_joint")] == -0.1
+    assert go2_model.default_joint_pos_rad[names.index("RL_thigh_joint")] == 1.0
+    assert go2_model.default_joint_pos_rad[names.index("FL_thigh_joint")] == expected["thigh"]
+    assert go2_model.default_joint_pos_rad[names.index("RR_calf_joint")] == expected["calf"]
+
+
+def test_only_feet_collide_with_the_floor(go2_model):
+    m = go2_model.mj_model
+    feet = set(go2_model.foot_geom_ids.tolist())
+    for g in range(m.ngeom):
+        collides_with_floor = bool(m.geom_contype[g] & m.geom_conaffinity[go2_model.floor_geom_id])
+        assert collides_with_floor == (g in feet), mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g)
+    assert (m.geom_condim[go2_model.foot_geom_ids] == 3).all()
+
+
+def test_solver_options_and_no_meshes(go2_model):
+    m = go2_model.mj_model
+    assert m.opt.timestep == 0.005 and m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
+    assert m.opt.iterations == 4 and m.nmesh == 0
+
+
+def test_contact_groups(go2_model):
+    # 1 trunk box; undesired: head (cylinder + sphere) and 4 x (hip 1 + thigh 1 + calf 2) geoms = 18,
+    # in 13 bodies (head, 4 hips, 4 thighs, 4 calves).
+    assert len(go2_model.trunk_geom_ids) == 1
+    assert len(go2_model.undesired_geom_ids) == 18 and go2_model.num_undesired_bodies == 13
+    assert go2_model.total_mass_kg == pytest.approx(15.206, abs=1e-3)
+
+
+def test_visuals_are_kept_for_rendering():
+    assert build_model(GO2, keep_visuals=True).mj_model.nmesh > 0
+
+
+def test_missing_menagerie_names_the_variable(monkeypatch, tmp_path):
+    monkeypatch.setenv("MENAGERIE_ROOT", str(tmp_path))
+    with pytest.raises(RobotModelError) as err:
+        build_model(GO2)
+    assert "MENAGERIE_ROOT" in str(err.value) and "\n" not in str(err.value)
