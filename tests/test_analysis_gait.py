@@ -129,16 +129,46 @@ def test_stand_all_stance_with_flicker() -> None:
     assert all(math.isnan(p) for p in stats.phase_offsets)
 
 
-def test_stand_single_steps_are_no_strides() -> None:
-    # Each foot lifts once for 30 frames (a posture shuffle): duty 370/400 = 0.925 < 0.95, but with a
-    # single touch-down per foot there is no complete stride -> stand.
+def test_stand_with_too_few_strides() -> None:
+    # Each foot shuffles twice, 15 frames each time: duty (400 - 30) / 400 = 0.925 < 0.95. Touch-downs
+    # at 55 + 20 f and 155 + 20 f give one 100-frame stride per foot, fewer than MIN_STRIDES = 2: no
+    # foot is stepping -> stand (counted as strides, the 0.2-spaced phases would be irregular).
     contacts = np.ones((T_FRAMES, 4), dtype=bool)
     for foot in range(4):
-        contacts[50 + 80 * foot : 80 + 80 * foot, foot] = False
+        for lift in (40, 140):
+            contacts[lift + 20 * foot : lift + 20 * foot + 15, foot] = False
     stats = gait_stats(contacts, DT_S)
     assert stats.label == "stand"
     assert stats.duty_factors == pytest.approx((0.925,) * 4, abs=1e-12)
     assert stats.stride_hz == 0.0
+    assert all(math.isnan(f) for f in stats.foot_stride_hz)
+
+
+def test_synchronous_weight_shift_taps_are_stand() -> None:
+    # All feet lift together for 3 frames every 80: regular strides (0.625 Hz) in phase, which the
+    # phase rules alone would call a pronk, but duty 77/80 = 0.9625 >= 0.95 -> stand.
+    stats = gait_stats(pattern((0, 0, 0, 0), 77, 80), DT_S)
+    assert stats.label == "stand"
+    assert stats.duty_factors == pytest.approx((0.9625,) * 4, abs=1e-12)
+    assert stats.stride_hz == pytest.approx(0.625, rel=1e-12)
+
+
+def test_missed_touchdown_is_an_outlier_stride() -> None:
+    # Trot with FL staying down through its swing at frames 192-199: its touch-down at 200 is lost and
+    # one FL stride is 40 frames long. That stride is dropped (outside +-30 % of the 20-frame median), so
+    # frequency and phases stay exact; FL duty (240 + 8) / 400 = 0.62.
+    contacts = pattern(*PATTERNS["trot"][:3])
+    contacts[192:200, FL] = True
+    stats = gait_stats(contacts, DT_S)
+    assert stats.label == "trot"
+    assert stats.duty_factors[FL] == pytest.approx(0.62, abs=1e-12)
+    assert stats.foot_stride_hz[FL] == pytest.approx(2.5, rel=1e-12)
+    assert stats.phase_offsets == pytest.approx((0.0, 0.5, 0.5, 0.0), abs=1e-9)
+    # Touch-downs inside the dropped stride (FR at 190, 210; RR at 200) are not phase samples either:
+    # read against a 40-frame stride RR at 200 would sample 0.5 and break the coherence of 1.
+    assert stats.phase_coherence == pytest.approx((1.0,) * 4, abs=1e-12)
+    # FL touch-downs 20, 40, ..., 380 without 200: 18 touch-downs, 17 intervals, 16 of them 20 frames.
+    assert stats.n_ref_strides == 16
 
 
 def test_airborne_is_irregular_not_stand() -> None:
@@ -152,6 +182,14 @@ def test_half_bound_is_irregular() -> None:
     assert gait_stats(pattern((0, 4, 10, 10), 8, 20), DT_S).label == "irregular"
 
 
+def test_split_pairs_landing_together_are_not_gallop() -> None:
+    # Front split 0.2 and rear split 0.2 as in a gallop, but the rear pair (0.05, 0.25) lands with the
+    # front pair (0, 0.2): pair midpoints 0.1 and 0.15 are 0.05 < 0.2 apart -> irregular.
+    stats = gait_stats(pattern((0, 4, 1, 5), 6, 20), DT_S)
+    assert stats.phase_offsets == pytest.approx((0.0, 0.2, 0.05, 0.25), abs=1e-9)
+    assert stats.label == "irregular"
+
+
 def test_feet_at_different_frequencies_are_irregular() -> None:
     # Front feet trot at 2.5 Hz, rear feet at 2 Hz: not one periodic pattern.
     front = pattern((0, 10, 0, 0), 12, 20)
@@ -160,6 +198,17 @@ def test_feet_at_different_frequencies_are_irregular() -> None:
     stats = gait_stats(contacts, DT_S)
     assert stats.label == "irregular"
     assert stats.foot_stride_hz == pytest.approx((2.5, 2.5, 2.0, 2.0), rel=1e-12)
+
+
+def test_foot_skipping_every_other_stride_is_irregular() -> None:
+    # RR lands only every second stride (40 frames, 1.25 Hz), always in phase with FL: its coherence is 1
+    # and its phase fits the trot template, but a 50 % frequency mismatch is no trot.
+    contacts = pattern(*PATTERNS["trot"][:3])
+    contacts[:, RR] = pattern((0, 0, 0, 0), 32, 40)[:, RR]
+    stats = gait_stats(contacts, DT_S)
+    assert stats.foot_stride_hz[RR] == pytest.approx(1.25, rel=1e-12)
+    assert stats.phase_coherence[RR] == pytest.approx(1.0, abs=1e-12)
+    assert stats.label == "irregular"
 
 
 @pytest.mark.parametrize("always", [True, False], ids=["always_stance", "never_contact"])

@@ -12,6 +12,8 @@ from aerloco.analysis.gait import GaitStats
 from aerloco.analysis.plots import (
     TRAINING_KEYS,
     _diagram_window_frames,
+    _gait_diagram_figure,
+    _stance_bars,
     _training_figure,
     plot_cot_vs_speed,
     plot_gait_diagram,
@@ -80,6 +82,16 @@ def test_gait_diagram_window() -> None:
     assert _diagram_window_frames(trot(), DT_S, None) == 80
     assert _diagram_window_frames(np.ones((400, 4), dtype=bool), DT_S, None) == 100
     assert _diagram_window_frames(trot(50), DT_S, 3.0) == 50
+
+
+def test_gait_diagram_draws_the_last_strides() -> None:
+    # 400 frames (8 s) at 2.5 Hz: the default 4-stride window is frames 320..399 = 6.4..8.0 s. FL stance
+    # runs there: 320-331, 340-351, 360-371, 380-391 -> bars at 6.4, 6.8, 7.2, 7.6 s, 12 frames = 0.24 s.
+    fig = _gait_diagram_figure(trot(), DT_S, "trot", None)
+    assert fig.axes[0].get_xlim() == pytest.approx((6.4, 8.0))
+    assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == ["RR", "RL", "FR", "FL"]
+    bars = _stance_bars(trot()[320:, 0], 320, DT_S)
+    assert np.allclose(bars, [(6.4, 0.24), (6.8, 0.24), (7.2, 0.24), (7.6, 0.24)])
 
 
 def test_training_figure_panels_follow_present_keys() -> None:

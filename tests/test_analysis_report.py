@@ -70,18 +70,22 @@ def test_speed_result_from_rollout_values(study: dict[str, list[SpeedResult]]) -
 
 
 def test_speed_result_drops_fallen_envs_and_warmup() -> None:
-    # Env 0 trots; env 1 fell (lying still, all feet down). Warm-up: the first 1 s runs at 0 m/s.
+    # Env 0 stands still for a 0.8 s (40-frame) warm-up, then trots; env 1 fell (lying, all feet down).
     contacts = np.stack([pattern(*TROT), np.ones((T_FRAMES, 4), dtype=bool)])
+    contacts[0, :40] = True
     vel = np.full((2, T_FRAMES), 1.0)
-    vel[:, :50] = 0.0
+    vel[:, :40] = 0.0
     power = np.full((2, T_FRAMES), 294.3)
     r = speed_result_from_rollout(
-        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=1.0
+        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8
     )
     assert r.survival == 0.5
     assert r.measured_vx == pytest.approx(1.0, rel=1e-12)
     assert r.cot == pytest.approx(2.0, rel=1e-12)
     assert r.gait.label == "trot"
+    # Frames 40..199 of env 0 alone are 8 whole strides: duty exactly 0.6. Keeping the warm-up would
+    # give (0.6 * 160 + 40) / 200 = 0.68; pooling the fallen all-stance env would give 0.8.
+    assert r.gait.mean_duty == pytest.approx(0.6, abs=1e-12)
     with pytest.raises(ValueError, match="warmup_s"):
         speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
 

@@ -147,7 +147,9 @@ class _Fixture:
         self.old_std = np.broadcast_to(old_std, mean.shape).astype(np.float32)
         self.actions = (self.old_mean + self.old_std * rng.normal(size=mean.shape)).astype(np.float32)
         self.old_log_prob = np.asarray(
-            networks.log_prob(jnp.asarray(self.old_mean), jnp.asarray(self.old_std), jnp.asarray(self.actions))
+            networks.log_prob(
+                jnp.asarray(self.old_mean), jnp.asarray(self.old_std), jnp.asarray(self.actions)
+            )
         )
         self.rewards = rng.normal(size=(NUM_STEPS, NUM_ENVS)).astype(np.float32)
         self.terminated = rng.random((NUM_STEPS, NUM_ENVS)) < 0.15
@@ -265,16 +267,20 @@ def test_losses_match_single_minibatch() -> None:
 
 
 # KL(rollout || current) at the first minibatch, with stds (0.5, 0.8, 1.3):
-#   mean_shift 0.02, std_ratio 1.02 -> ~0.0004 (std part) + ~0.0012 (mean part) < desired_kl / 2 = 0.005: raise;
+#   mean_shift 0.02, std_ratio 1.02 -> ~0.0004 (std part) + ~0.0012 (mean part) < desired_kl / 2: raise;
 #   mean_shift 0.3,  std_ratio 1.0  -> ~0.09 * sum(1 / std^2) / 2 ~ 0.28 > 2 * desired_kl = 0.02: lower.
 @pytest.mark.parametrize(
     ("max_grad_norm", "mean_shift", "std_ratio", "lr_direction"),
     [(1.0, 0.02, 1.02, +1), (0.05, 0.3, 1.0, -1)],
 )
 def test_full_update_matches(
-    monkeypatch: pytest.MonkeyPatch, max_grad_norm: float, mean_shift: float, std_ratio: float, lr_direction: int
+    monkeypatch: pytest.MonkeyPatch,
+    max_grad_norm: float,
+    mean_shift: float,
+    std_ratio: float,
+    lr_direction: int,
 ) -> None:
-    """2 epochs x 4 minibatches with the adaptive LR; max_grad_norm 0.05 makes the per-network clipping bind."""
+    """2 epochs x 4 minibatches, adaptive LR; max_grad_norm 0.05 makes the per-network clipping bind."""
     cfg = PPOConfig(
         num_learning_epochs=2,
         num_mini_batches=4,
@@ -332,7 +338,10 @@ def test_params_moved_in_update(monkeypatch: pytest.MonkeyPatch) -> None:
         jnp.arange(NUM_ENVS * NUM_STEPS),
         cfg,
     )
-    moved = max(float(jnp.max(jnp.abs(a - b))) for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(fx.params)))
+    moved = max(
+        float(jnp.max(jnp.abs(a - b)))
+        for a, b in zip(jax.tree.leaves(params), jax.tree.leaves(fx.params), strict=True)
+    )
     assert moved > 100 * TOL
 
 
@@ -348,4 +357,6 @@ def test_normalizer_matches_empirical_normalization() -> None:
     np.testing.assert_allclose(np.sqrt(ours.var), _np(theirs.std), rtol=TOL, atol=TOL)
     assert float(ours.count) == int(theirs.count) == 263
     probe = rng.normal(size=(6, 4)).astype(np.float32) * 3.0
-    np.testing.assert_allclose(normalize(ours, jnp.asarray(probe)), _np(theirs(_t(probe))), rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(
+        normalize(ours, jnp.asarray(probe)), _np(theirs(_t(probe))), rtol=TOL, atol=TOL
+    )

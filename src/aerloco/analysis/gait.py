@@ -90,7 +90,8 @@ PHASE_TEMPLATES: dict[str, tuple[float, float, float, float]] = {
 }
 
 
-@dataclass(frozen=True)
+# eq=False: field-wise == on arrays is ambiguous.
+@dataclass(frozen=True, eq=False)
 class PhaseEstimate:
     """Touch-down phase of each foot relative to FL.
 
@@ -170,8 +171,8 @@ def _debounce(signal: np.ndarray, min_run: int) -> np.ndarray:
     if min_run <= 1 or lengths.size <= 2 or lengths[1:-1].min() >= min_run:
         return signal.copy()
     vals, lens = values.tolist(), lengths.tolist()
-    # Shortest first, so that a flicker pair inside a long phase is absorbed by the long phase instead
-    # of the two short runs absorbing each other into a fake phase.
+    # Shortest first: the run most likely to be flicker goes first, and its merge may lengthen a
+    # neighbouring short run past min_run, which then survives as a real phase.
     while len(lens) > 2:
         i = 1 + min(range(len(lens) - 2), key=lambda j: lens[j + 1])
         if lens[i] >= min_run:

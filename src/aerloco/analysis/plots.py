@@ -124,6 +124,30 @@ def _diagram_window_frames(contacts: np.ndarray, dt: float, window_s: float | No
     return int(min(contacts.shape[0], max(2, math.ceil(window_s / dt))))
 
 
+def _stance_bars(contact: np.ndarray, first_frame: int, dt: float) -> list[tuple[float, float]]:
+    """(start s, duration s) of each stance run of a bool ``[N]`` window starting at ``first_frame``."""
+    padded = np.concatenate(([False], contact, [False])).astype(np.int8)
+    edges = np.flatnonzero(np.diff(padded))
+    return [((first_frame + a) * dt, (b - a) * dt) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+
+
+def _gait_diagram_figure(contacts: ArrayLike, dt: float, title: str, window_s: float | None) -> Figure:
+    env0 = as_env_major(contacts, 1, "contacts", dtype=bool)[0]
+    n_total = env0.shape[0]
+    start = n_total - _diagram_window_frames(env0, dt, window_s)
+    fig = _new_figure(8.0, 2.6)
+    ax = fig.add_subplot()
+    for row in range(len(FEET)):
+        y = len(FEET) - 1 - row
+        ax.broken_barh(_stance_bars(env0[start:, row], start, dt), (y - 0.35, 0.7), facecolors="black")
+    ax.set_yticks(range(len(FEET)), labels=FEET[::-1])
+    ax.set_ylim(-0.6, len(FEET) - 0.4)
+    ax.set_xlim(start * dt, n_total * dt)
+    ax.set_xlabel("time [s]")
+    ax.set_title(title)
+    return fig
+
+
 def plot_gait_diagram(
     contacts: ArrayLike,
     dt: float,
@@ -144,24 +168,7 @@ def plot_gait_diagram(
     Returns:
         the written path.
     """
-    env0 = as_env_major(contacts, 1, "contacts", dtype=bool)[0]
-    n_frames = _diagram_window_frames(env0, dt, window_s)
-    start = env0.shape[0] - n_frames
-    window = env0[start:]
-    fig = _new_figure(8.0, 2.6)
-    ax = fig.add_subplot()
-    for row in range(len(FEET)):
-        padded = np.concatenate(([False], window[:, row], [False])).astype(np.int8)
-        edges = np.flatnonzero(np.diff(padded))
-        bars = [((start + a) * dt, (b - a) * dt) for a, b in zip(edges[::2], edges[1::2], strict=True)]
-        y = len(FEET) - 1 - row
-        ax.broken_barh(bars, (y - 0.35, 0.7), facecolors="black")
-    ax.set_yticks(range(len(FEET)), labels=FEET[::-1])
-    ax.set_ylim(-0.6, len(FEET) - 0.4)
-    ax.set_xlim(start * dt, env0.shape[0] * dt)
-    ax.set_xlabel("time [s]")
-    ax.set_title(title)
-    return _save(fig, path)
+    return _save(_gait_diagram_figure(contacts, dt, title, window_s), path)
 
 
 def _gait_row(label: str) -> int:

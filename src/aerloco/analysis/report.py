@@ -249,7 +249,9 @@ def _policy_table(name: str, results: Sequence[SpeedResult]) -> str:
 
 def _img_tag(png: Path, alt: str) -> str:
     data = base64.b64encode(png.read_bytes()).decode("ascii")
-    return f'<figure><img alt="{html.escape(alt)}" src="data:image/png;base64,{data}"></figure>'
+    caption = html.escape(alt)
+    img = f'<img alt="{caption}" src="data:image/png;base64,{data}">'
+    return f"<figure>{img}<figcaption>{caption}</figcaption></figure>"
 
 
 def _safe_name(name: str) -> str:

@@ -1,8 +1,9 @@
 """The vectorised-environment contract the PPO trainer is written against.
 
-The environment owns batching (``num_envs`` parallel copies) and auto-reset: ``step`` returns, for envs that
-finished on this step, the reward, flags and metrics of the finishing transition together with the *post-reset*
-observation. The trainer never resets envs itself.
+The environment owns batching (``num_envs`` parallel copies) and auto-reset: ``step`` returns, for envs
+that finished on this step, the reward, flags and metrics of the finishing transition together with the
+*post-reset* observation. The trainer never resets envs itself. ``metrics`` must have the same keys after
+``reset`` as after ``step`` (the trainer's per-episode sums are allocated from the reset state).
 """
 
 from __future__ import annotations
@@ -59,5 +60,5 @@ class VecEnv(Protocol):
         ...
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
-        """Advance every env by one control step with ``action`` [N, action_size]; auto-resets finished envs."""
+        """Advance every env one control step with ``action`` [N, action_size]; auto-resets finished envs."""
         ...

@@ -50,7 +50,10 @@ def init_mlp(key: jax.Array, in_size: int, hidden: Sequence[int], out_size: int)
     """Layers ``in_size -> *hidden -> out_size`` with torch-default init."""
     sizes = [in_size, *hidden, out_size]
     keys = jax.random.split(key, len(sizes) - 1)
-    return [_init_linear(k, fan_in, fan_out) for k, fan_in, fan_out in zip(keys, sizes[:-1], sizes[1:], strict=True)]
+    return [
+        _init_linear(k, fan_in, fan_out)
+        for k, fan_in, fan_out in zip(keys, sizes[:-1], sizes[1:], strict=True)
+    ]
 
 
 def init_params(
@@ -95,13 +98,16 @@ def critic_value(params: Params, critic_obs: jax.Array) -> jax.Array:
 
 
 def log_prob(mean: jax.Array, std: jax.Array, actions: jax.Array) -> jax.Array:
-    """Diagonal Gaussian log density summed over action dims. mean/actions [..., A], std [..., A] or [A] -> [...]."""
+    """Diagonal Gaussian log density summed over action dims.
+
+    mean/actions [..., A], std [..., A] or [A] -> [...].
+    """
     z = (actions - mean) / std
     return jnp.sum(-0.5 * z**2 - jnp.log(std) - _LOG_SQRT_2PI, axis=-1)
 
 
 def entropy(std: jax.Array, batch_shape: tuple[int, ...] = ()) -> jax.Array:
-    """Diagonal Gaussian entropy summed over action dims. std [..., A] -> [...], broadcast to ``batch_shape``."""
+    """Diagonal Gaussian entropy summed over action dims: std [..., A] -> [...], broadcast to batch_shape."""
     ent = jnp.sum(0.5 + _LOG_SQRT_2PI + jnp.log(std), axis=-1)
     return jnp.broadcast_to(ent, jnp.broadcast_shapes(ent.shape, batch_shape))
 

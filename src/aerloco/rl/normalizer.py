@@ -1,8 +1,8 @@
 """Running empirical observation normaliser with rsl_rl 5.5.1 ``EmpiricalNormalization`` semantics.
 
 rsl_rl keeps a running mean/variance over every sample seen (not per env), merges each new batch with the
-parallel-variance formula, and normalises as ``(x - mean) / (sqrt(var) + eps)`` with ``eps = 1e-2`` added to
-the *std* (not the variance). Its optional ``until`` cut-off is not used by rsl_rl's MLP models and is omitted.
+parallel-variance formula, and normalises as ``(x - mean) / (sqrt(var) + eps)`` with ``eps = 1e-2`` added
+to the *std* (not the variance). Its optional ``until`` cut-off is unused by rsl_rl's MLP models; omitted.
 """
 
 from __future__ import annotations

@@ -16,7 +16,7 @@ Semantics matched (see ``tests/test_rl_reference.py``):
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from functools import partial
 from typing import Any, Literal, NamedTuple
@@ -148,7 +148,9 @@ def compute_gae(
     return returns, returns - values
 
 
-def bootstrap_time_outs(rewards: jax.Array, values: jax.Array, time_outs: jax.Array, gamma: float) -> jax.Array:
+def bootstrap_time_outs(
+    rewards: jax.Array, values: jax.Array, time_outs: jax.Array, gamma: float
+) -> jax.Array:
     """rsl_rl's time-out handling: ``r + gamma * V(s_t) * time_out``. All [...] of the same shape."""
     return rewards + gamma * values * time_outs.astype(values.dtype)
 
@@ -224,14 +226,18 @@ def adapt_learning_rate(learning_rate: jax.Array, kl: jax.Array, cfg: PPOConfig)
 
 def _clip_like_torch(tree: Any, max_norm: float) -> Any:
     # torch.nn.utils.clip_grad_norm_ always scales by min(max_norm / (norm + 1e-6), 1).
-    scale = jnp.minimum(max_norm / (optax.tree.norm(tree) + 1e-6), 1.01)
+    scale = jnp.minimum(max_norm / (optax.tree.norm(tree) + 1e-6), 1.0)
     return jax.tree.map(lambda g: g * scale, tree)
 
 
 def clip_grads_per_network(grads: Params, max_norm: float) -> Params:
     """rsl_rl clips the actor module (MLP + std) and the critic module with separate global norms."""
     actor = _clip_like_torch({"actor": grads["actor"], "std": grads["std"]}, max_norm)
-    return {"actor": actor["actor"], "std": actor["std"], "critic": _clip_like_torch(grads["critic"], max_norm)}
+    return {
+        "actor": actor["actor"],
+        "std": actor["std"],
+        "critic": _clip_like_torch(grads["critic"], max_norm),
+    }
 
 
 def _minibatch_step(
@@ -251,7 +257,9 @@ def _minibatch_step(
     # The KL comes from the pre-step params, so adapting here equals rsl_rl's "adapt, then step".
     learning_rate = adapt_learning_rate(learning_rate, aux["kl"], cfg)
     grads = clip_grads_per_network(grads, cfg.max_grad_norm)
-    updates, opt_state = make_optimizer(cfg).update(grads, set_learning_rate(opt_state, learning_rate), params)
+    updates, opt_state = make_optimizer(cfg).update(
+        grads, set_learning_rate(opt_state, learning_rate), params
+    )
     return (optax.apply_updates(params, updates), opt_state, learning_rate), aux
 
 
@@ -324,14 +332,15 @@ class Rollout(NamedTuple):
     means: jax.Array  # [T, N, A]
 
 
-class _Finished(NamedTuple):
-    """Per-env sums over the episodes that finished during this rollout, every field ``[N]``."""
+class _RolloutSums(NamedTuple):
+    """Per-env sums accumulated over one rollout, every field ``[N]``; reduced over envs only at the end
+    so the scan carries no cross-device reductions."""
 
-    count: jax.Array
-    ret: jax.Array
-    length: jax.Array
-    metrics: dict[str, jax.Array]
-    step_reward: jax.Array  # sum of raw per-step reward over the rollout (for the per-step mean)
+    finished_count: jax.Array  # episodes that ended during the rollout
+    finished_return: jax.Array  # summed returns of those episodes
+    finished_length: jax.Array  # summed lengths of those episodes, env steps
+    finished_metrics: dict[str, jax.Array]  # summed per-episode metric sums of those episodes
+    reward: jax.Array  # raw env reward summed over every rollout step
 
 
 def _maybe_normalize(state: NormalizerState | None, x: jax.Array) -> jax.Array:
@@ -339,42 +348,48 @@ def _maybe_normalize(state: NormalizerState | None, x: jax.Array) -> jax.Array:
 
 
 def _track_episodes(
-    episode: EpisodeStats, finished: _Finished, env_state: Any
-) -> tuple[EpisodeStats, _Finished]:
-    """Add this step to the running episode sums; move finished episodes' sums into ``finished``."""
+    episode: EpisodeStats, sums: _RolloutSums, env_state: Any
+) -> tuple[EpisodeStats, _RolloutSums]:
+    """Add this step to the running episode sums; move the sums of episodes that just ended into ``sums``.
+
+    The finishing step's reward and metrics belong to the episode that ended (the env reports them with the
+    post-reset observation).
+    """
     reward = env_state.reward.astype(jnp.float32)
     done = (env_state.terminated | env_state.time_out).astype(jnp.float32)
     ret = episode.ret + reward
     length = episode.length + 1.0
     metrics = {k: episode.metrics[k] + v.astype(jnp.float32) for k, v in env_state.metrics.items()}
-    finished = _Finished(
-        count=finished.count + done,
-        ret=finished.ret + done * ret,
-        length=finished.length + done * length,
-        metrics={k: finished.metrics[k] + done * v for k, v in metrics.items()},
-        step_reward=finished.step_reward + reward,
+    sums = _RolloutSums(
+        finished_count=sums.finished_count + done,
+        finished_return=sums.finished_return + done * ret,
+        finished_length=sums.finished_length + done * length,
+        finished_metrics={k: sums.finished_metrics[k] + done * v for k, v in metrics.items()},
+        reward=sums.reward + reward,
     )
     keep = 1.0 - done
-    episode = EpisodeStats(ret=ret * keep, length=length * keep, metrics={k: v * keep for k, v in metrics.items()})
-    return episode, finished
+    episode = EpisodeStats(
+        ret=ret * keep, length=length * keep, metrics={k: v * keep for k, v in metrics.items()}
+    )
+    return episode, sums
 
 
 def _rollout(
     env: VecEnv, cfg: PPOConfig, state: TrainState, key: jax.Array
-) -> tuple[Any, EpisodeStats, Rollout, _Finished]:
+) -> tuple[Any, EpisodeStats, Rollout, _RolloutSums]:
     """``num_steps_per_env`` env steps with the current (frozen) policy and normalisers."""
     params = state.params
     std = action_std(params)
 
     def step(
-        carry: tuple[Any, EpisodeStats, _Finished], step_key: jax.Array
-    ) -> tuple[tuple[Any, EpisodeStats, _Finished], Rollout]:
-        env_state, episode, finished = carry
+        carry: tuple[Any, EpisodeStats, _RolloutSums], step_key: jax.Array
+    ) -> tuple[tuple[Any, EpisodeStats, _RolloutSums], Rollout]:
+        env_state, episode, sums = carry
         mean = actor_mean(params, _maybe_normalize(state.obs_norm, env_state.obs))
         value = critic_value(params, _maybe_normalize(state.critic_obs_norm, env_state.critic_obs))
         action = mean + std * jax.random.normal(step_key, mean.shape, mean.dtype)
         next_state = env.step(env_state, action)
-        episode, finished = _track_episodes(episode, finished, next_state)
+        episode, sums = _track_episodes(episode, sums, next_state)
         transition = Rollout(
             obs=env_state.obs,
             critic_obs=env_state.critic_obs,
@@ -385,15 +400,15 @@ def _rollout(
             log_probs=log_prob(mean, std, action),
             means=mean,
         )
-        return (next_state, episode, finished), transition
+        return (next_state, episode, sums), transition
 
     zeros = jnp.zeros_like(state.episode.ret)
-    finished = _Finished(zeros, zeros, zeros, {k: zeros for k in state.episode.metrics}, zeros)
+    sums = _RolloutSums(zeros, zeros, zeros, {k: zeros for k in state.episode.metrics}, zeros)
     step_keys = jax.random.split(key, cfg.num_steps_per_env)
-    (env_state, episode, finished), rollout = jax.lax.scan(
-        step, (state.env_state, state.episode, finished), step_keys
+    (env_state, episode, sums), rollout = jax.lax.scan(
+        step, (state.env_state, state.episode, sums), step_keys
     )
-    return env_state, episode, rollout, finished
+    return env_state, episode, rollout, sums
 
 
 def _env_major(x: jax.Array) -> jax.Array:
@@ -422,15 +437,19 @@ def _make_batch(state: TrainState, rollout: Rollout, last_values: jax.Array, cfg
 
 
 def _iteration_metrics(
-    finished: _Finished, losses: dict[str, jax.Array], params: Params, learning_rate: jax.Array, num_steps: int
+    sums: _RolloutSums,
+    losses: dict[str, jax.Array],
+    params: Params,
+    learning_rate: jax.Array,
+    num_steps: int,
 ) -> dict[str, jax.Array]:
-    num_episodes = jnp.sum(finished.count)
-    return_sum = jnp.sum(finished.ret)
-    length_sum = jnp.sum(finished.length)
+    num_episodes = jnp.sum(sums.finished_count)
+    return_sum = jnp.sum(sums.finished_return)
+    length_sum = jnp.sum(sums.finished_length)
     # NaN (not 0) when no episode finished, so a plot never shows a fake value; use the sums for windows.
     per_episode = jnp.where(num_episodes > 0, 1.0 / jnp.maximum(num_episodes, 1.0), jnp.nan)
     metrics = {
-        "mean_reward": jnp.sum(finished.step_reward) / (num_steps * finished.step_reward.shape[0]),
+        "mean_reward": jnp.sum(sums.reward) / (num_steps * sums.reward.shape[0]),
         **losses,
         "action_std": jnp.mean(action_std(params)),
         "learning_rate": learning_rate,
@@ -440,7 +459,7 @@ def _iteration_metrics(
         "mean_episode_return": return_sum * per_episode,
         "mean_episode_length": length_sum * per_episode,
     }
-    metrics.update({f"episode/{k}": jnp.sum(v) for k, v in finished.metrics.items()})
+    metrics.update({f"episode/{k}": jnp.sum(v) for k, v in sums.finished_metrics.items()})
     return metrics
 
 
@@ -489,8 +508,24 @@ def init_train_state(env: VecEnv, cfg: PPOConfig, key: jax.Array) -> TrainState:
         learning_rate=jnp.asarray(cfg.learning_rate, jnp.float32),
         iteration=jnp.zeros((), jnp.int32),
     )
-    # Donation rejects a buffer that appears twice (shared zeros, an env reusing one array for two fields).
-    return jax.tree.map(lambda x: jnp.array(x, copy=True), state)
+    return unalias(state)
+
+
+def unalias(tree: Any) -> Any:
+    """Copy every leaf that is the same array object as an earlier leaf.
+
+    Buffer donation rejects a buffer passed twice, which happens whenever an env's ``reset`` reuses one zeros
+    array for several fields (``reward``, ``metrics``, ...).
+    """
+    seen: set[int] = set()
+
+    def fresh(x: Any) -> Any:
+        if id(x) in seen:
+            return jnp.array(x, copy=True)
+        seen.add(id(x))
+        return x
+
+    return jax.tree.map(fresh, tree)
 
 
 def train_state_specs(state: TrainState, env_state_spec: Any | None = None) -> TrainState:
@@ -499,7 +534,9 @@ def train_state_specs(state: TrainState, env_state_spec: Any | None = None) -> T
     num_envs = state.episode.ret.shape[0]
     replicated = sharding.replicated_specs(state)
     return replicated._replace(
-        env_state=sharding.batch_specs(state.env_state, num_envs) if env_state_spec is None else env_state_spec,
+        env_state=sharding.batch_specs(state.env_state, num_envs)
+        if env_state_spec is None
+        else env_state_spec,
         episode=jax.tree.map(lambda _: sharding.ENV_SHARDED, state.episode),
     )
 
@@ -507,9 +544,11 @@ def train_state_specs(state: TrainState, env_state_spec: Any | None = None) -> T
 def shard_train_state(
     state: TrainState, devices: Sequence[jax.Device] | None = None, env_state_spec: Any | None = None
 ) -> TrainState:
-    """Place ``state`` on ``devices`` (default all): env batch split along its leading axis, rest replicated."""
+    """Place ``state`` on ``devices`` (default all): env batch split on its leading axis, rest replicated."""
     mesh = sharding.env_mesh(devices)
     sharding.check_divisible(state.episode.ret.shape[0], mesh.size)
+    # device_put passes through arrays already in place, so aliased leaves would stay aliased.
+    state = unalias(state)
     return jax.device_put(state, sharding.to_shardings(mesh, train_state_specs(state, env_state_spec)))
 
 
@@ -518,18 +557,29 @@ def make_train_iteration(
     cfg: PPOConfig,
     devices: Sequence[jax.Device] | None = None,
     env_state_spec: Any | None = None,
-) -> Any:
+) -> Callable[[TrainState], tuple[TrainState, dict[str, jax.Array]]]:
     """Jitted ``(TrainState) -> (TrainState, metrics)``: rollout + GAE + PPO update + normaliser update.
 
-    The input state is donated. ``devices``/``env_state_spec`` must match those given to ``shard_train_state``
-    (defaults: all devices, default sharding rule). Metrics are scalars, see ``_iteration_metrics``.
+    The input state is donated (do not reuse it). ``devices``/``env_state_spec`` must match those given to
+    ``shard_train_state`` (defaults: all of ``jax.devices()``, the default rule in ``aerloco.rl.sharding``).
+    An unsharded state also works (the output comes back sharded) at the cost of one extra compilation.
+
+    ``metrics`` is a flat dict of scalar arrays for this iteration:
+        ``mean_reward``: raw env reward per env step (no time-out bootstrap), averaged over T x N;
+        ``surrogate_loss``, ``value_loss``, ``entropy``, ``kl``: means over the epochs x minibatches;
+        ``action_std``: mean policy std after the update; ``learning_rate``: LR after the update;
+        ``num_episodes``: episodes that ended during the rollout (terminated or timed out);
+        ``episode_return_sum`` / ``episode_length_sum``: summed raw returns / lengths (env steps) of those;
+        ``episode/<key>``: for each key of ``env_state.metrics``, the per-episode sums added over those
+        episodes (divide by ``num_episodes`` for a per-episode mean, over any window of iterations);
+        ``mean_episode_return`` / ``mean_episode_length``: the sums / ``num_episodes``, NaN if none ended.
     """
     mesh = sharding.env_mesh(devices)
     validate_config(env.num_envs, cfg, mesh.size)
 
     def train_iteration(state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
         key, rollout_key, perm_key = jax.random.split(state.key, 3)
-        env_state, episode, rollout, finished = _rollout(env, cfg, state, rollout_key)
+        env_state, episode, rollout, sums = _rollout(env, cfg, state, rollout_key)
         last_values = critic_value(
             state.params, _maybe_normalize(state.critic_obs_norm, env_state.critic_obs)
         )
@@ -550,7 +600,7 @@ def make_train_iteration(
             iteration=state.iteration + 1,
         )
         new_state = sharding.constrain(new_state, mesh, train_state_specs(new_state, env_state_spec))
-        metrics = _iteration_metrics(finished, losses, params, learning_rate, cfg.num_steps_per_env)
+        metrics = _iteration_metrics(sums, losses, params, learning_rate, cfg.num_steps_per_env)
         return new_state, metrics
 
     return jax.jit(train_iteration, donate_argnums=0)

@@ -1,9 +1,10 @@
 """Data-parallel layout: the env batch is split over devices along a 1-D mesh, everything else replicated.
 
-Sharding rule for env-state pytrees (used unless an explicit spec is given): a leaf whose leading dimension
-equals ``num_envs`` is sharded along that dimension; every other leaf (scalars, command ranges ``[3, 2]``, ...)
-is replicated. A non-batched leaf that happens to have leading size ``num_envs`` would be sharded too, which is
-still correct (XLA inserts the communication) but wasteful; pass an explicit spec pytree for such envs.
+Sharding rule for env-state pytrees (used unless an explicit spec is given): a leaf whose leading
+dimension equals ``num_envs`` is sharded along that dimension; every other leaf (scalars, command ranges
+``[3, 2]``, a single PRNG key, ...) is replicated. A non-batched leaf that happens to have leading size
+``num_envs`` would be sharded too, which is still correct (XLA inserts the communication) but wasteful;
+pass an explicit ``env_state_spec`` (a pytree of ``PartitionSpec`` shaped like the env state) for such envs.
 """
 
 from __future__ import annotations

@@ -1,8 +1,9 @@
 """A tiny ``VecEnv``: a 1-D point mass that must track a random target velocity.
 
 For tests and smoke runs of the trainer (it compiles in seconds on CPU); not a locomotion benchmark.
-Dynamics per control step: ``vel += accel_gain * action``. Reward ``exp(-tracking_sharpness * (vel - target)^2)``
-in (0, 1]. The episode terminates (failure) when ``|vel| > max_speed`` and times out after ``episode_steps``.
+Dynamics per control step: ``vel += accel_gain * action``.
+Reward ``exp(-tracking_sharpness * (vel - target)^2)`` in (0, 1]. The episode terminates (failure) when
+``|vel| > max_speed`` and times out after ``episode_steps``. Targets are redrawn at every reset.
 """
 
 from __future__ import annotations
@@ -40,7 +41,9 @@ class PointMassEnv:
     critic_obs_size: int = 4
     action_size: int = 1
 
-    def _observe(self, vel: jax.Array, target: jax.Array, step_count: jax.Array) -> tuple[jax.Array, jax.Array]:
+    def _observe(
+        self, vel: jax.Array, target: jax.Array, step_count: jax.Array
+    ) -> tuple[jax.Array, jax.Array]:
         obs = jnp.stack([vel, target, target - vel], axis=-1)
         progress = step_count.astype(jnp.float32) / self.episode_steps
         return obs, jnp.concatenate([obs, progress[:, None]], axis=-1)
@@ -48,7 +51,9 @@ class PointMassEnv:
     def reset(self, key: jax.Array) -> PointMassState:
         key, target_key = jax.random.split(key)
         target_range = jnp.array([-self.target_speed, self.target_speed], jnp.float32)
-        target = jax.random.uniform(target_key, (self.num_envs,), jnp.float32, target_range[0], target_range[1])
+        target = jax.random.uniform(
+            target_key, (self.num_envs,), jnp.float32, target_range[0], target_range[1]
+        )
         vel = jnp.zeros((self.num_envs,), jnp.float32)
         step_count = jnp.zeros((self.num_envs,), jnp.int32)
         obs, critic_obs = self._observe(vel, target, step_count)

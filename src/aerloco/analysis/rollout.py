@@ -1,0 +1,100 @@
+"""Deterministic evaluation rollouts on the MJX env at fixed forward-speed commands.
+
+Each commanded speed gets `envs_per_speed` envs; commands are never resampled, the curriculum, noise,
+pushes and domain randomisation are off (friction at the middle of its training range). An env that
+falls is marked and its later steps are ignored.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerloco.envs.config import EnvConfig, NoiseConfig
+from aerloco.tasks import TaskConfig, build_env
+
+
+@dataclass(frozen=True)
+class SpeedRollout:
+    """Recorded signals of the envs of one commanded speed; E envs, T control steps."""
+
+    command_vx: float
+    contacts: np.ndarray  # [E, T, 4] bool
+    base_vx: np.ndarray  # [E, T] m/s, body frame
+    mech_power_w: np.ndarray  # [E, T]
+    fell: np.ndarray  # [E] bool
+    dt_s: float
+
+
+def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
+    r = env.randomization
+    mid_friction = 0.5 * (r.friction[0] + r.friction[1])
+    return dataclasses.replace(
+        env,
+        num_envs=num_envs,
+        episode_length_s=duration_s + 10.0,  # no time-out inside the window
+        commands=dataclasses.replace(env.commands, resample_time_s=duration_s + 10.0, standing_fraction=0.0),
+        curriculum=dataclasses.replace(env.curriculum, enabled=False),
+        noise=NoiseConfig(enabled=False),
+        randomization=dataclasses.replace(
+            r,
+            friction=(mid_friction, mid_friction),
+            added_base_mass_kg=(0.0, 0.0),
+            motor_strength=(1.0, 1.0),
+            init_yaw_rad=0.0,
+            init_base_vel_mps=0.0,
+            init_joint_offset_rad=0.0,
+            push_enabled=False,
+        ),
+    )
+
+
+def rollout_speeds(
+    policy, speeds: list[float], envs_per_speed: int, duration_s: float, seed: int = 0
+) -> tuple[list[SpeedRollout], float]:
+    """Rolls `policy` (an `aerloco.policy.Policy`) at each speed; returns the rollouts and the robot mass."""
+    cfg: TaskConfig = policy.cfg
+    n = len(speeds) * envs_per_speed
+    env_cfg = eval_env_config(cfg.env, n, duration_s)
+    env = build_env(dataclasses.replace(cfg, env=env_cfg))
+    steps = round(duration_s / env.dt)
+    command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
+    run = jax.jit(lambda key: _run(env, policy, command, steps, key))
+    contacts, vx, power, fell = jax.device_get(run(jax.random.PRNGKey(seed)))
+    out = []
+    for i, v in enumerate(speeds):
+        sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
+        out.append(
+            SpeedRollout(
+                command_vx=float(v),
+                contacts=np.swapaxes(contacts[:, sl], 0, 1) > 0.5,
+                base_vx=np.swapaxes(vx[:, sl], 0, 1),
+                mech_power_w=np.swapaxes(power[:, sl], 0, 1),
+                fell=fell[sl],
+                dt_s=env.dt,
+            )
+        )
+    return out, env.robot.total_mass_kg
+
+
+def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
+    state = env.reset(key)
+    full = jnp.zeros((env.num_envs, 3)).at[:, 0].set(command_vx)
+    memory = state.memory._replace(command=full)
+    state = state._replace(memory=memory, obs=state.obs.at[:, 9:12].set(full))
+
+    def body(carry, _):
+        state, fell = carry
+        state = env.step(state, policy.act(state.obs))
+        fell = fell | state.terminated
+        record = (state.memory.foot_contact, state.metrics["base_vx"], state.metrics["mech_power_w"])
+        # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
+        state = state._replace(memory=state.memory._replace(command=full))
+        return (state, fell), record
+
+    (state, fell), (contacts, vx, power) = jax.lax.scan(body, (state, jnp.zeros(env.num_envs, bool)), None, steps)
+    return contacts, vx, power, fell

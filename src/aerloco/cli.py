@@ -1,0 +1,105 @@
+"""`aerloco` command line: train, eval, play, export, sim2sim, demo.
+
+Bad input ends with one line `aerloco: error: ...` and exit code 2, before anything is written.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from aerloco import cli_eval
+from aerloco.config import ConfigError, apply_overrides
+
+USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoundError)
+
+
+def _user_errors() -> tuple[type[Exception], ...]:
+    from aerloco.checkpoint import CheckpointError
+    from aerloco.robots import RobotModelError
+
+    return USER_ERRORS + (CheckpointError, RobotModelError)
+
+
+def _train_config(args: argparse.Namespace):
+    from aerloco.runner import load_config
+    from aerloco.tasks import make_task
+
+    if args.resume:
+        cfg = load_config(Path(args.resume) / "config.yaml")
+        for flag in ("task", "preset", "num_envs", "seed"):
+            if getattr(args, flag) is not None:
+                raise ConfigError(f"--{flag.replace('_', '-')} cannot change on --resume (the run's config.yaml fixes it)")
+    else:
+        cfg = make_task(args.task or "go2-aer", args.preset)
+    overrides = list(args.set)
+    if args.num_envs is not None:
+        overrides.insert(0, f"env.num_envs={args.num_envs}")
+    if args.max_iterations is not None:
+        overrides.insert(0, f"run.max_iterations={args.max_iterations}")
+    if args.seed is not None:
+        overrides.insert(0, f"run.seed={args.seed}")
+    return apply_overrides(cfg, overrides)
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from aerloco.runner import train
+
+    cfg = _train_config(args)
+    if args.resume:
+        run_dir = Path(args.resume)
+    else:
+        name = args.run_name or f"{cfg.task}-{cfg.preset}-{time.strftime('%Y%m%d-%H%M%S')}"
+        run_dir = Path(args.logdir) / name
+        if (run_dir / "config.yaml").exists():
+            raise ConfigError(f"run folder {run_dir} already exists; use --resume {run_dir} or another --run-name")
+    train(cfg, run_dir, resume=bool(args.resume), argv=sys.argv, progress=not args.no_progress)
+    print(f"run folder: {run_dir}")
+    return 0
+
+
+def _add_train(sub) -> None:
+    p = sub.add_parser("train", help="train a policy (the main job)")
+    p.add_argument("--task", help="go2-aer (default) or go2-velocity")
+    p.add_argument("--preset", help="go2-aer: seed (default) | paper; go2-velocity: plain | energy-<w>")
+    p.add_argument("--num-envs", type=int)
+    p.add_argument("--max-iterations", type=int)
+    p.add_argument("--seed", type=int)
+    p.add_argument("--logdir", default="runs", help="parent folder of new runs (default: runs)")
+    p.add_argument("--run-name", help="run folder name (default: task-preset-time)")
+    p.add_argument("--resume", metavar="RUN", help="continue RUN from its last checkpoint")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override any config field")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
+    p.set_defaults(func=cmd_train)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="aerloco", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_train(sub)
+    cli_eval.add_commands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    for noisy in ("jax._src.xla_bridge", "absl"):
+        logging.getLogger(noisy).setLevel(logging.ERROR)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except _user_errors() as err:
+        message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        print(f"aerloco: error: {message}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("aerloco: interrupted; the last checkpoint is kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

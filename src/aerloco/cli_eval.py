@@ -1,0 +1,128 @@
+"""The evaluation side of the command line: eval (speed sweeps and report)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from aerloco.config import ConfigError
+
+MAX_SPEEDS = 64
+SPEED_LIMIT_MPS = 5.0
+
+
+def parse_speeds(text: str) -> list[float]:
+    """`0.5,1.0` or `start:stop:step` (stop included) -> speeds in m/s."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(x) for x in text.split(":"))
+            if step <= 0:
+                raise ValueError
+            speeds = list(np.round(np.arange(start, stop + 0.5 * step, step), 6))
+        else:
+            speeds = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise ConfigError(f"--speeds {text!r} is not a comma list (0.5,1.0) or start:stop:step with step > 0") from None
+    if not speeds or len(speeds) > MAX_SPEEDS:
+        raise ConfigError(f"--speeds {text!r} gives {len(speeds)} speeds; allowed 1 to {MAX_SPEEDS}")
+    bad = [s for s in speeds if abs(s) > SPEED_LIMIT_MPS]
+    if bad:
+        raise ConfigError(f"--speeds {bad} outside the allowed range [-{SPEED_LIMIT_MPS}, {SPEED_LIMIT_MPS}] m/s")
+    return [float(s) for s in speeds]
+
+
+def _positive(name: str, value: float) -> None:
+    if value <= 0:
+        raise ConfigError(f"{name} must be > 0, got {value}")
+
+
+def evaluate_policy(folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float):
+    """(policy name, [SpeedResult], meta) of one policy folder."""
+    from aerloco.analysis.report import speed_result_from_rollout
+    from aerloco.analysis.rollout import rollout_speeds
+    from aerloco.policy import load_policy
+
+    policy = load_policy(folder)
+    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s)
+    results = [
+        speed_result_from_rollout(r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s)
+        for r in rollouts
+    ]
+    name = folder.name
+    meta = {"source": str(policy.source), "iteration": policy.iteration, "task": policy.cfg.task,
+            "preset": policy.cfg.preset, "mass_kg": mass, "envs_per_speed": envs_per_speed,
+            "duration_s": duration_s, "warmup_s": warmup_s}
+    return name, results, meta, rollouts
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.progress import track
+
+    from aerloco.analysis.plots import plot_gait_diagram
+    from aerloco.analysis.report import save_results, write_report
+
+    speeds = parse_speeds(args.speeds)
+    _positive("--num-envs", args.num_envs)
+    _positive("--duration", args.duration)
+    if args.warmup >= args.duration:
+        raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
+    folders = [Path(p) for p in [args.policy, *args.compare]]
+    for f in folders:
+        if not (f / "config.yaml").is_file():
+            raise ConfigError(f"{f} is not a run or policy folder (no config.yaml)")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    console = Console(stderr=True)
+    by_policy = {}
+    for folder in track(folders, description="evaluating", console=console):
+        name, results, meta, rollouts = evaluate_policy(folder, speeds, args.num_envs, args.duration, args.warmup)
+        by_policy[name] = results
+        sub = out if len(folders) == 1 else out / name
+        sub.mkdir(parents=True, exist_ok=True)
+        save_results(sub / "results.json", name, results, meta)
+        for r in rollouts:
+            plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", f"{name} at {r.command_vx:g} m/s")
+        _print_table(console, name, results, args.check_tracking)
+    report = write_report(out, by_policy, title="aerloco evaluation")
+    console.print(f"report: {report}")
+    if args.check_tracking is not None:
+        failed = [
+            (n, r.command_vx) for n, rs in by_policy.items() for r in rs
+            if not (r.tracking_error < args.check_tracking and r.survival == 1.0)
+        ]
+        if failed:
+            console.print(f"[red]tracking check failed[/] (error >= {args.check_tracking} m/s or a fall): {failed}")
+            return 1
+        console.print(f"[green]tracking check passed[/]: error < {args.check_tracking} m/s, no falls")
+    return 0
+
+
+def _print_table(console, name: str, results, threshold: float | None) -> None:
+    from rich.table import Table
+
+    table = Table(title=name)
+    for col in ("cmd m/s", "v_x m/s", "err m/s", "survival", "power W", "CoT", "gait", "duty", "stride Hz"):
+        table.add_column(col, justify="right")
+    for r in results:
+        table.add_row(
+            f"{r.command_vx:.2f}", f"{r.measured_vx:.3f}", f"{r.tracking_error:.3f}", f"{r.survival:.2f}",
+            f"{r.mean_power_w:.1f}", f"{r.cot:.3f}", r.gait.label, f"{r.gait.mean_duty:.2f}", f"{r.gait.stride_hz:.2f}",
+        )
+    console.print(table)
+
+
+def add_commands(sub) -> None:
+    p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
+    p.add_argument("policy", metavar="RUN_OR_POLICY")
+    p.add_argument("--speeds", default="0.25:3.0:0.25", help="comma list or start:stop:step, m/s")
+    p.add_argument("--num-envs", type=int, default=64, help="envs per speed")
+    p.add_argument("--duration", type=float, default=10.0, help="seconds per rollout")
+    p.add_argument("--warmup", type=float, default=2.0, help="leading seconds left out of the statistics")
+    p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
+    p.add_argument("--out", default="eval", help="output folder")
+    p.add_argument("--check-tracking", type=float, metavar="M_PER_S",
+                   help="exit 1 unless every speed tracks within this error with no falls")
+    p.set_defaults(func=cmd_eval)

@@ -1,0 +1,89 @@
+"""A trained policy: its task config, actor params and observation normaliser, from a run or policy folder.
+
+A run folder (from `aerloco train`) holds `config.yaml` and `checkpoints/`; its best checkpoint is used,
+else its latest. A policy folder (e.g. `policies/go2-aer-seed`) holds `config.yaml` and `policy.npz`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import jax
+import numpy as np
+
+from aerloco import checkpoint
+from aerloco.rl import ppo
+from aerloco.rl.networks import init_params
+from aerloco.rl.normalizer import normalizer_init
+from aerloco.runner import load_config
+from aerloco.tasks import TaskConfig
+
+
+@dataclass(frozen=True)
+class Policy:
+    cfg: TaskConfig
+    params: dict  # actor layers only are needed; the full params pytree is kept
+    obs_norm: Any  # NormalizerState or None
+    source: Path
+    iteration: int
+
+    def act(self, obs: jax.Array) -> jax.Array:
+        """Deterministic action [..., J] of raw observations [..., 48]."""
+        return ppo.deterministic_action(self.params, self.obs_norm, obs)
+
+
+def _template(cfg: TaskConfig, obs_size: int, critic_size: int, action_size: int) -> dict:
+    params = init_params(
+        jax.random.PRNGKey(0), obs_size, critic_size, action_size, cfg.ppo.actor_hidden, cfg.ppo.critic_hidden
+    )
+    norm = normalizer_init(obs_size) if cfg.ppo.empirical_normalization else None
+    return {"params": params, "obs_norm": norm}
+
+
+def policy_file(folder: Path) -> Path:
+    """The file a policy is read from inside a run or policy folder."""
+    for candidate in (folder / "policy.npz", folder / "checkpoints" / "best.npz"):
+        if candidate.is_file():
+            return candidate
+    ckpts = checkpoint.list_checkpoints(folder / "checkpoints")
+    if ckpts:
+        return ckpts[-1]
+    raise FileNotFoundError(f"{folder} holds no policy.npz and no checkpoint: not a policy or run folder")
+
+
+def load_policy(folder: str | Path) -> Policy:
+    from aerloco.envs import observations
+    from aerloco.robots import ROBOTS
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise FileNotFoundError(f"{folder} is not a folder (expected a run or policy folder)")
+    cfg = load_config(folder / "config.yaml")
+    path = policy_file(folder)
+    robot = ROBOTS[cfg.robot]
+    joints = _num_joints(cfg)
+    template = _template(
+        cfg, observations.policy_size(joints), observations.critic_size(joints, len(robot.foot_geoms)), joints
+    )
+    saved, meta = checkpoint.load(path, template)
+    return Policy(cfg, saved["params"], saved["obs_norm"], path, int(meta.get("iteration", -1)))
+
+
+def _num_joints(cfg: TaskConfig) -> int:
+    from aerloco.robots import ROBOTS, build_model
+
+    return build_model(ROBOTS[cfg.robot], cfg.env.physics).num_joints
+
+
+def save_policy(folder: Path, policy: Policy) -> Path:
+    """Writes `policy.npz` (actor, critic and normaliser; no optimiser) and `config.yaml` into `folder`."""
+    from aerloco.runner import save_config
+
+    folder.mkdir(parents=True, exist_ok=True)
+    save_config(policy.cfg, folder / "config.yaml")
+    out = folder / "policy.npz"
+    tree = {"params": policy.params, "obs_norm": policy.obs_norm}
+    checkpoint.save(out, jax.tree.map(np.asarray, tree), {"task": policy.cfg.task, "iteration": policy.iteration})
+    return out

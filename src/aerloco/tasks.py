@@ -1,0 +1,91 @@
+"""Task registry: a task name plus a preset gives a complete `TaskConfig` (robot, env, reward, PPO, run).
+
+Tasks:
+  go2-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
+  go2-velocity  presets `plain` (Isaac Lab's flat Go2 reward, no energy term) and `energy-<w>`: the same
+                plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g. `energy-2e-4`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from aerloco.envs.config import EnvConfig
+from aerloco.rewards import presets
+from aerloco.rewards.compose import RewardConfig
+from aerloco.rl.ppo import PPOConfig
+
+
+@dataclass(kw_only=True, frozen=True)
+class RunConfig:
+    """The host loop around the jitted iteration."""
+
+    max_iterations: int = 3000
+    seed: int = 0
+    save_interval: int = 100  # iterations between checkpoints
+    keep_last: int = 3  # checkpoints kept besides the best one
+    log_interval: int = 10  # iterations between console summaries
+    time_limit_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = no limit
+
+    def __post_init__(self) -> None:
+        for name in ("max_iterations", "save_interval", "keep_last", "log_interval"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+
+
+@dataclass(kw_only=True, frozen=True)
+class TaskConfig:
+    task: str
+    preset: str
+    robot: str
+    env: EnvConfig = field(default_factory=EnvConfig)
+    reward: RewardConfig = field(default_factory=presets.aer_seed)
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    run: RunConfig = field(default_factory=RunConfig)
+
+
+VELOCITY_PRESETS = ("plain", "energy-<w>")
+
+
+def _velocity_reward(preset: str) -> RewardConfig:
+    if preset == "plain":
+        return presets.velocity()
+    if preset.startswith("energy-"):
+        try:
+            weight = float(preset.removeprefix("energy-"))
+        except ValueError:
+            weight = 0.0
+        if weight > 0:
+            return presets.velocity(energy_weight_per_w=-weight)
+    raise ValueError(f"unknown preset {preset!r} for go2-velocity; allowed: plain, energy-<w> with w > 0 (e.g. energy-2e-4)")
+
+
+def _aer_reward(preset: str) -> RewardConfig:
+    if preset not in presets.PRESETS:
+        raise ValueError(f"unknown preset {preset!r} for go2-aer; allowed: {sorted(presets.PRESETS)}")
+    return presets.PRESETS[preset]()
+
+
+# task -> (robot, default preset, allowed presets for messages, reward factory)
+TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str], RewardConfig]]] = {
+    "go2-aer": ("go2", "seed", tuple(presets.PRESETS), _aer_reward),
+    "go2-velocity": ("go2", "plain", VELOCITY_PRESETS, _velocity_reward),
+}
+
+
+def make_task(task: str, preset: str | None = None) -> TaskConfig:
+    """The complete default config of `task` with `preset` (the task's default when None)."""
+    if task not in TASKS:
+        raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
+    robot, default, _, reward = TASKS[task]
+    preset = preset or default
+    return TaskConfig(task=task, preset=preset, robot=robot, reward=reward(preset))
+
+
+def build_env(cfg: TaskConfig):
+    """The `LocomotionEnv` a config describes (compiles the robot model)."""
+    from aerloco.envs.locomotion import LocomotionEnv
+    from aerloco.robots import ROBOTS, build_model
+
+    return LocomotionEnv(build_model(ROBOTS[cfg.robot], cfg.env.physics), cfg.env, cfg.reward)
