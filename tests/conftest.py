@@ -1,10 +1,27 @@
 """Shared fixtures: the Go2 model and small jitted envs (compiling an MJX step costs ~15 s on a CPU)."""
 
 import os
+import tempfile
+from pathlib import Path
 
 import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+# A persistent compilation cache shared by the test process and the CLI subprocesses it starts:
+# a tiny training run compiles in ~50 s on 2 cores, and in ~10 s once cached.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", str(Path(tempfile.gettempdir()) / "aerloco-test-jax-cache"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES", "0")
+
+TINY_TRAIN = [
+    "--num-envs", "8",
+    "--set", "ppo.num_steps_per_env=4",
+    "--set", "ppo.num_mini_batches=2",
+    "--set", "ppo.actor_hidden=[32]",
+    "--set", "ppo.critic_hidden=[32]",
+    "--set", "run.log_interval=1000",
+    "--no-progress",
+]  # fmt: skip
 
 
 @pytest.fixture(scope="session")

@@ -57,7 +57,7 @@ def load(path: Path, template: Any) -> tuple[Any, dict]:
     try:
         with np.load(path) as z:
             stored = {k: z[k] for k in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as err:
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile, EOFError) as err:
         raise CheckpointError(f"checkpoint {path} is unreadable or corrupt ({err})") from None
     meta = json.loads(stored.pop("__meta__").tobytes().decode()) if "__meta__" in stored else {}
     leaves, treedef = jax.tree_util.tree_flatten_with_path(template)

@@ -214,10 +214,13 @@ def _truncate_metrics(path: Path, iteration: int) -> None:
 def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
     """Scalar metrics of one iteration, with episode sums turned into means."""
     m = {k: float(v) for k, v in raw.items()}
-    episodes, steps = m.get("num_episodes", 0.0), m.get("episode_length_sum", 0.0)
+    episodes = m.get("num_episodes", 0.0)
     out = {k: v for k, v in m.items() if not k.startswith("episode/")}
     out["mean_episode_length_s"] = out.pop("mean_episode_length", math.nan) * cfg.env.control_dt_s
+    out = {k: v for k, v in out.items() if not k.startswith("rollout/")}
     for k, v in m.items():
+        if k.startswith("rollout/") and not k.startswith("rollout/reward/"):
+            out[k.removeprefix("rollout/")] = v  # per-step means over the whole rollout
         if not k.startswith("episode/"):
             continue
         name = k.removeprefix("episode/")
@@ -225,8 +228,6 @@ def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
             out[name] = v / episodes if episodes else math.nan  # episode sum of dt * w * r
         elif name == "nonfinite":
             out["nonfinite_resets"] = v
-        else:
-            out[name] = v / steps if steps else math.nan  # per-step mean
     return out
 
 

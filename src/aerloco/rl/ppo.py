@@ -341,6 +341,7 @@ class _RolloutSums(NamedTuple):
     finished_length: jax.Array  # summed lengths of those episodes, env steps
     finished_metrics: dict[str, jax.Array]  # summed per-episode metric sums of those episodes
     reward: jax.Array  # raw env reward summed over every rollout step
+    step_metrics: dict[str, jax.Array]  # each env metric summed over every rollout step
 
 
 def _maybe_normalize(state: NormalizerState | None, x: jax.Array) -> jax.Array:
@@ -366,6 +367,7 @@ def _track_episodes(
         finished_length=sums.finished_length + done * length,
         finished_metrics={k: sums.finished_metrics[k] + done * v for k, v in metrics.items()},
         reward=sums.reward + reward,
+        step_metrics={k: sums.step_metrics[k] + v.astype(jnp.float32) for k, v in env_state.metrics.items()},
     )
     keep = 1.0 - done
     episode = EpisodeStats(
@@ -403,7 +405,8 @@ def _rollout(
         return (next_state, episode, sums), transition
 
     zeros = jnp.zeros_like(state.episode.ret)
-    sums = _RolloutSums(zeros, zeros, zeros, {k: zeros for k in state.episode.metrics}, zeros)
+    per_metric = {k: zeros for k in state.episode.metrics}
+    sums = _RolloutSums(zeros, zeros, zeros, per_metric, zeros, per_metric)
     step_keys = jax.random.split(key, cfg.num_steps_per_env)
     (env_state, episode, sums), rollout = jax.lax.scan(
         step, (state.env_state, state.episode, sums), step_keys
@@ -460,6 +463,9 @@ def _iteration_metrics(
         "mean_episode_length": length_sum * per_episode,
     }
     metrics.update({f"episode/{k}": jnp.sum(v) for k, v in sums.finished_metrics.items()})
+    # Means over every rollout step: defined from the first iteration, unlike the episode statistics.
+    steps = num_steps * sums.reward.shape[0]
+    metrics.update({f"rollout/{k}": jnp.sum(v) / steps for k, v in sums.step_metrics.items()})
     return metrics
 
 

@@ -1,0 +1,42 @@
+"""Bad input: one line naming the value and what is allowed, exit code 2, no traceback, nothing written."""
+
+import pytest
+
+from aerloco.cli import main
+
+CASES = [
+    (["train", "--task", "go2-fly"], "unknown task 'go2-fly'; allowed: ['go2-aer', 'go2-velocity']"),
+    (["train", "--preset", "fast"], "unknown preset 'fast' for go2-aer; allowed: ['paper', 'seed']"),
+    (["train", "--task", "go2-velocity", "--preset", "energy-x"], "allowed: plain, energy-<w>"),
+    (["train", "--set", "ppo.learnin_rate=1e-3"], "unknown config key 'ppo.learnin_rate'; valid keys:"),
+    (["train", "--set", "ppo.learning_rate=fast"], "ppo.learning_rate must be float, got 'fast'"),
+    (["train", "--set", "reward.weights.flying=1.0"], "unknown reward term(s) ['flying']"),
+    (["train", "--set", "env.commands.lin_vel_x_mps=[2, 1]"], "low <= high"),
+    (["train", "--set", "seed"], "override 'seed' is not key=value"),
+    (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
+    (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),
+    (["train", "--resume", "does/not/exist"], "does/not/exist/config.yaml does not exist"),
+    (["eval", "does/not/exist", "--speeds", "0.5"], "does/not/exist is not a run or policy folder"),
+    (["eval", "x", "--speeds", "0.5,9"], "--speeds [9.0] outside the allowed range [-5.0, 5.0] m/s"),
+    (["eval", "x", "--speeds", "1:0.5:-1"], "is not a comma list (0.5,1.0) or start:stop:step"),
+    (["eval", "x", "--num-envs", "0"], "--num-envs must be > 0, got 0"),
+]
+
+
+@pytest.mark.parametrize("argv,expected", CASES, ids=[" ".join(c[0]) for c in CASES])
+def test_bad_input_gives_one_line(argv, expected, tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = main([*argv, "--logdir", str(tmp_path / "runs")] if argv[0] == "train" else argv)
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert err.startswith("aerloco: error: ") and "\n" not in err and "Traceback" not in err
+    assert expected in err
+    assert not (tmp_path / "runs").exists()
+
+
+def test_env_count_must_split_into_minibatches(tmp_path, capsys):
+    argv = ["train", "--num-envs", "3", "--set", "ppo.num_steps_per_env=1", "--logdir", str(tmp_path / "runs")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "must be divisible by num_mini_batches=4" in err and "\n" not in err
+    assert not (tmp_path / "runs").exists()

@@ -1,0 +1,141 @@
+"""ONNX export: onnxruntime reproduces the JAX policy; policy.json describes the trained robot."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+from test_deploy_common import make_policy
+
+from aerloco.config import ConfigError
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    from aerloco.deploy.onnx_export import export_onnx
+
+    folder = tmp_path_factory.mktemp("policy")
+    policy = make_policy(folder)
+    onnx_path, json_path = export_onnx(policy, folder / "export")
+    return policy, onnx_path, json_path
+
+
+def _run_onnx(onnx_path, obs: np.ndarray) -> np.ndarray:
+    from aerloco.deploy.onnx_export import onnx_session
+
+    return onnx_session(onnx_path).run(["actions"], {"obs": obs})[0]
+
+
+def _random_obs(policy, n: int, seed: int) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    mean, std = np.asarray(policy.obs_norm.mean), np.sqrt(np.asarray(policy.obs_norm.var))
+    # Around the normaliser's statistics, plus far-out samples that drive the ELUs into both regimes.
+    return (mean + (std + 0.1) * rng.standard_normal((n, 48)) * rng.choice([1.0, 5.0], (n, 1))).astype(np.float32)
+
+
+def test_onnx_matches_jax_policy(exported):
+    policy, onnx_path, _ = exported
+    for batch, seed in ((1, 0), (7, 1), (256, 2)):  # the batch axis is dynamic
+        obs = _random_obs(policy, batch, seed)
+        ours = _run_onnx(onnx_path, obs)
+        assert ours.shape == (batch, 12) and ours.dtype == np.float32
+        np.testing.assert_allclose(ours, np.asarray(policy.act(obs)), rtol=0, atol=1e-5)
+
+
+def test_onnx_graph_structure(exported):
+    import onnx
+
+    _, onnx_path, _ = exported
+    model = onnx.load(onnx_path)
+    ops = [n.op_type for n in model.graph.node]
+    # Normalisation as explicit Sub/Div, then Gemm+Elu per hidden layer and a linear Gemm last.
+    assert ops == ["Sub", "Div", "Gemm", "Elu", "Gemm", "Elu", "Gemm"]
+    assert model.opset_import[0].version == 17
+    (inp,), (out,) = model.graph.input, model.graph.output
+    assert inp.name == "obs" and out.name == "actions"
+    dims = [(d.dim_param, d.dim_value) for d in inp.type.tensor_type.shape.dim]
+    assert dims == [("batch", 0), ("", 48)]
+    assert [d.dim_value for d in out.type.tensor_type.shape.dim][1] == 12
+
+
+def test_manifest_fields(exported, go2_model):
+    from aerloco.deploy.manifest import load_manifest
+
+    policy, _, json_path = exported
+    doc = json.loads(json_path.read_text())
+    assert doc["robot"] == "go2" and doc["task"] == "go2-aer" and doc["preset"] == "seed"
+    assert doc["iteration"] == 7
+    assert doc["joint_names"] == list(go2_model.joint_names)  # the model's actuator order
+    np.testing.assert_allclose(doc["default_joint_pos_rad"], go2_model.default_joint_pos_rad)
+    np.testing.assert_allclose(doc["torque_limit_nm"], go2_model.torque_limit_nm)
+    assert doc["kp_nm_per_rad"] == [25.0] * 12 and doc["kd_nm_s_per_rad"] == [0.5] * 12
+    assert doc["action_scale_rad"] == 0.25
+    assert doc["action_formula"] == "q_target = default + action_scale * action"
+    assert doc["physics_dt_s"] == 0.005 and doc["decimation"] == 4
+    assert doc["control_dt_s"] == pytest.approx(0.02)
+    names = [t["name"] for t in doc["observation"]]
+    assert names == [
+        "base_lin_vel",
+        "base_ang_vel",
+        "projected_gravity",
+        "velocity_command",
+        "joint_pos_rel",
+        "joint_vel_rel",
+        "last_action",
+    ]
+    assert [t["size"] for t in doc["observation"]] == [3, 3, 3, 3, 12, 12, 12]
+    assert sum(t["size"] for t in doc["observation"]) == doc["observation_size"] == 48
+    assert all(t["scale"] == 1.0 for t in doc["observation"])
+    assert doc["action_size"] == 12 and doc["foot_names"] == ["FL", "FR", "RL", "RR"]
+    assert doc["onnx"]["input"] == "obs" and doc["onnx"]["output"] == "actions"
+    assert "Sub/Div" in doc["onnx"]["normalization"]
+    manifest = load_manifest(json_path)
+    assert manifest.observation_size == 48 and manifest.joint_names == go2_model.joint_names
+
+
+def test_manifest_rejects_inconsistent_fields(exported, tmp_path):
+    from aerloco.deploy.manifest import ManifestError, load_manifest
+
+    doc = json.loads(exported[2].read_text())
+    doc["observation"][0]["size"] = 4
+    bad = tmp_path / "policy.json"
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ManifestError, match="observation sizes sum to 49"):
+        load_manifest(bad)
+    del doc["joint_names"]
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ManifestError, match="joint_names"):
+        load_manifest(bad)
+
+
+def test_export_without_normalizer(tmp_path):
+    import onnx
+
+    from aerloco.deploy.onnx_export import export_onnx
+
+    policy = make_policy(tmp_path / "p", normalizer=False)
+    onnx_path, _ = export_onnx(policy, tmp_path / "out")
+    assert [n.op_type for n in onnx.load(onnx_path).graph.node][:2] == ["Gemm", "Elu"]
+    obs = np.random.default_rng(0).standard_normal((16, 48)).astype(np.float32)
+    np.testing.assert_allclose(_run_onnx(onnx_path, obs), np.asarray(policy.act(obs)), rtol=0, atol=1e-5)
+
+
+def _parse(argv: list[str]) -> argparse.Namespace:
+    from aerloco.deploy.cli import add_commands
+
+    parser = argparse.ArgumentParser(prog="aerloco")
+    add_commands(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(argv)
+
+
+def test_cli_export(exported, tmp_path, capsys):
+    policy, _, _ = exported
+    args = _parse(["export", str(policy.source.parent), "--out", str(tmp_path / "cli")])
+    assert args.func(args) == 0
+    printed = capsys.readouterr().out
+    assert str(tmp_path / "cli" / "policy.onnx") in printed and str(tmp_path / "cli" / "policy.json") in printed
+    with pytest.raises(ConfigError, match="no config.yaml"):
+        bad = _parse(["export", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")])
+        bad.func(bad)

@@ -1,0 +1,95 @@
+"""`aerloco train` end to end on the CPU: run folder, reproducibility, SIGKILL and resume."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+import yaml
+from conftest import TINY_TRAIN
+
+from aerloco import checkpoint
+
+TIMING = {"iteration_s", "steps_per_s"}
+
+
+def train_cmd(logdir, name, iterations, *extra):
+    return [sys.executable, "-m", "aerloco.cli", "train", "--logdir", str(logdir), "--run-name", name,
+            "--max-iterations", str(iterations), *TINY_TRAIN, *extra]  # fmt: skip
+
+
+def rows(run):
+    return [json.loads(line) for line in (run / "metrics.jsonl").read_text().splitlines()]
+
+
+def strip_timing(rs):
+    return [{k: v for k, v in r.items() if k not in TIMING} for r in rs]
+
+
+@pytest.fixture(scope="module")
+def two_runs(tmp_path_factory):
+    logdir = tmp_path_factory.mktemp("runs")
+    for name in ("a", "b"):
+        subprocess.run(train_cmd(logdir, name, 3, "--seed", "7", "--set", "run.save_interval=2"), check=True)
+    return logdir
+
+
+def test_run_folder_contents(two_runs):
+    run = two_runs / "a"
+    assert (run / "config.yaml").is_file() and (run / "tb").is_dir()
+    cfg = yaml.safe_load((run / "config.yaml").read_text())
+    assert cfg["task"] == "go2-aer" and cfg["env"]["num_envs"] == 8 and cfg["run"]["seed"] == 7
+    info = json.loads((run / "run.json").read_text())
+    assert {"argv", "commit", "packages", "card"} <= set(info) and info["packages"]["mujoco"] == "3.17.0"
+    assert [p.name for p in checkpoint.list_checkpoints(run / "checkpoints")] == ["ckpt_000002.npz", "ckpt_000003.npz"]
+    assert (run / "checkpoints" / "best.npz").is_file() or rows(run)[-1]["mean_episode_return"] is None
+    r = rows(run)
+    assert [x["iteration"] for x in r] == [1, 2, 3] and r[-1]["env_steps"] == 3 * 8 * 4
+    for key in ("mean_reward", "track_lin_vel_error", "mech_power_w", "command_vx_max", "learning_rate", "action_std"):
+        assert r[-1][key] is not None, key
+
+
+def test_same_seed_gives_identical_metrics(two_runs):
+    assert strip_timing(rows(two_runs / "a")) == strip_timing(rows(two_runs / "b"))
+
+
+def test_sigkill_between_checkpoints_then_resume(tmp_path):
+    cmd = train_cmd(tmp_path, "k", 40, "--set", "run.save_interval=2")
+    child = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    run = tmp_path / "k"
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        done = len(rows(run)) if (run / "metrics.jsonl").exists() else 0
+        if done >= 5:
+            break
+        time.sleep(0.1)
+    os.kill(child.pid, signal.SIGKILL)
+    child.wait()
+    ckpts = checkpoint.list_checkpoints(run / "checkpoints")
+    assert ckpts, "no checkpoint before the kill"
+    last = ckpts[-1]
+    saved_iteration = int(last.stem.split("_")[1])
+    with np.load(last) as z:
+        saved_params = {k: z[k] for k in z.files if k.startswith("['params']")}
+
+    from aerloco.runner import Trainer, load_config
+
+    trainer = Trainer(load_config(run / "config.yaml"), run, resume=True)
+    assert trainer.iteration == saved_iteration
+    resumed = checkpoint._flatten({"params": trainer.state.params})
+    for k, v in saved_params.items():
+        np.testing.assert_array_equal(resumed[k], v)
+    # Rows written after that checkpoint are dropped, so the log continues without gaps or repeats.
+    assert [x["iteration"] for x in rows(run)] == list(range(1, saved_iteration + 1))
+
+    limit = saved_iteration + 2
+    subprocess.run(
+        [sys.executable, "-m", "aerloco.cli", "train", "--resume", str(run), "--max-iterations", str(limit), "--no-progress"],
+        check=True,
+    )
+    assert [x["iteration"] for x in rows(run)] == list(range(1, limit + 1))
+    assert not [p for p in (run / "checkpoints").iterdir() if p.name.endswith(".tmp")]
