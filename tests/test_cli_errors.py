@@ -35,7 +35,15 @@ def test_bad_input_gives_one_line(argv, expected, tmp_path, monkeypatch, capsys)
 
 
 def test_env_count_must_split_into_minibatches(tmp_path, capsys):
-    argv = ["train", "--num-envs", "3", "--set", "ppo.num_steps_per_env=1", "--logdir", str(tmp_path / "runs")]
+    argv = [
+        "train",
+        "--num-envs",
+        "3",
+        "--set",
+        "ppo.num_steps_per_env=1",
+        "--logdir",
+        str(tmp_path / "runs"),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "must be divisible by num_mini_batches=4" in err and "\n" not in err

@@ -7,9 +7,9 @@ import json
 
 import numpy as np
 import pytest
-from test_deploy_common import make_policy
 
 from aerloco.config import ConfigError
+from test_deploy_common import make_policy
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,9 @@ def _random_obs(policy, n: int, seed: int) -> np.ndarray:
     rng = np.random.default_rng(seed)
     mean, std = np.asarray(policy.obs_norm.mean), np.sqrt(np.asarray(policy.obs_norm.var))
     # Around the normaliser's statistics, plus far-out samples that drive the ELUs into both regimes.
-    return (mean + (std + 0.1) * rng.standard_normal((n, 48)) * rng.choice([1.0, 5.0], (n, 1))).astype(np.float32)
+    return (mean + (std + 0.1) * rng.standard_normal((n, 48)) * rng.choice([1.0, 5.0], (n, 1))).astype(
+        np.float32
+    )
 
 
 def test_onnx_matches_jax_policy(exported):
@@ -135,7 +137,9 @@ def test_cli_export(exported, tmp_path, capsys):
     args = _parse(["export", str(policy.source.parent), "--out", str(tmp_path / "cli")])
     assert args.func(args) == 0
     printed = capsys.readouterr().out
-    assert str(tmp_path / "cli" / "policy.onnx") in printed and str(tmp_path / "cli" / "policy.json") in printed
+    assert (
+        str(tmp_path / "cli" / "policy.onnx") in printed and str(tmp_path / "cli" / "policy.json") in printed
+    )
     with pytest.raises(ConfigError, match="no config.yaml"):
         bad = _parse(["export", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")])
         bad.func(bad)

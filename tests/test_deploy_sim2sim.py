@@ -8,9 +8,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from test_deploy_common import make_policy
 
 from aerloco.config import ConfigError
+from test_deploy_common import make_policy
 
 
 @pytest.fixture(scope="module")
@@ -68,13 +68,24 @@ def test_observation_matches_env(go2_model, manifest):
         _default_q=jnp.asarray(go2_model.default_joint_pos_rad, jnp.float32),
     )
     memory = SimpleNamespace(
-        key=jax.random.PRNGKey(0), command=jnp.asarray(command), last_action=jnp.asarray(last_action), foot_contact=jnp.ones(4),
-        friction=jnp.asarray(0.8), added_mass_kg=jnp.asarray(0.0), motor_strength=jnp.asarray(1.0),
+        key=jax.random.PRNGKey(0),
+        command=jnp.asarray(command),
+        last_action=jnp.asarray(last_action),
+        foot_contact=jnp.ones(4),
+        friction=jnp.asarray(0.8),
+        added_mass_kg=jnp.asarray(0.0),
+        motor_strength=jnp.asarray(1.0),
     )
     data = SimpleNamespace(qpos=jnp.asarray(qpos, jnp.float32), qvel=jnp.asarray(qvel, jnp.float32))
     expected, _ = observe(env, data, memory)
     terms = observation_terms(
-        qpos, qvel, go2_model.qpos_adr, go2_model.qvel_adr, go2_model.default_joint_pos_rad, command, last_action
+        qpos,
+        qvel,
+        go2_model.qpos_adr,
+        go2_model.qvel_adr,
+        go2_model.default_joint_pos_rad,
+        command,
+        last_action,
     )
     ours = policy_observation(manifest, terms)
     assert ours.shape == (48,) and ours.dtype == np.float32
@@ -115,7 +126,15 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
     assert result.results_path == tmp_path / "results.json"
     assert set(doc) == {"policy", "meta", "speeds"} and doc["policy"] == "export"
     (speed,) = doc["speeds"]
-    assert set(speed) == {"command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot", "gait"}
+    assert set(speed) == {
+        "command_vx",
+        "measured_vx",
+        "tracking_error",
+        "survival",
+        "mean_power_w",
+        "cot",
+        "gait",
+    }
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)
     meta = doc["meta"]
     assert meta["simulator"] == "mujoco-c"
@@ -134,15 +153,30 @@ def _parse(argv: list[str]) -> argparse.Namespace:
 
 
 def test_cli_sim2sim(export_dir, tmp_path, capsys):
-    args = _parse(["sim2sim", str(export_dir), "--speeds", "0.3", "--duration", "0.5", "--warmup", "0.1",
-                   "--out", str(tmp_path / "s2s")])
+    args = _parse(
+        [
+            "sim2sim",
+            str(export_dir),
+            "--speeds",
+            "0.3",
+            "--duration",
+            "0.5",
+            "--warmup",
+            "0.1",
+            "--out",
+            str(tmp_path / "s2s"),
+        ]
+    )
     assert args.func(args) == 0
     assert f"results: {tmp_path / 's2s' / 'results.json'}" in capsys.readouterr().out
     for argv, message in (
         (["sim2sim", str(tmp_path), "--speeds", "0.5"], "lacks policy.onnx and policy.json"),
         (["sim2sim", str(export_dir), "--speeds", "fast"], "--speeds 'fast'"),
         (["sim2sim", str(export_dir), "--duration", "1", "--warmup", "2"], "--warmup 2.0"),
-        (["sim2sim", str(export_dir), "--physics-dt", "0.003", "--duration", "0.1", "--warmup", "0"], "--physics-dt"),
+        (
+            ["sim2sim", str(export_dir), "--physics-dt", "0.003", "--duration", "0.1", "--warmup", "0"],
+            "--physics-dt",
+        ),
     ):
         bad = _parse(argv)
         with pytest.raises(ConfigError, match=message.replace("(", r"\(")):

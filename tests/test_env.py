@@ -48,7 +48,11 @@ def test_mjx_step_matches_mujoco_c():
 def test_zero_action_stands_for_two_seconds(go2_model):
     env = LocomotionEnv(go2_model, EnvConfig(num_envs=2), aer_seed())
     state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    run = jax.jit(lambda s: jax.lax.scan(lambda s, _: (env.step(s, jnp.zeros((2, 12))), s.data.qpos[:, 2]), s, None, 100))
+    run = jax.jit(
+        lambda s: jax.lax.scan(
+            lambda s, _: (env.step(s, jnp.zeros((2, 12))), s.data.qpos[:, 2]), s, None, 100
+        )
+    )
     state, heights = run(state)
     assert not bool(state.terminated.any())
     assert float(heights.min()) > 0.2  # standing height is ~0.27 m
@@ -113,6 +117,8 @@ def test_curriculum_widens_and_clamps():
     assert bool((widen_ranges(ranges, 2.3, 3.0, cfg) == ranges).all())
     wider = widen_ranges(ranges, 2.5, 3.0, cfg)
     np.testing.assert_allclose(wider, [[-1.0, 1.1], [-1.0, 1.0], [-1.0, 1.0]], atol=1e-6)
-    np.testing.assert_allclose(widen_ranges(wider, 2.5, 3.0, cfg), [[-1.0, 1.15], [-1.0, 1.0], [-1.0, 1.0]], atol=1e-6)
+    np.testing.assert_allclose(
+        widen_ranges(wider, 2.5, 3.0, cfg), [[-1.0, 1.15], [-1.0, 1.0], [-1.0, 1.0]], atol=1e-6
+    )
     off = CurriculumConfig(enabled=False)
     assert bool((widen_ranges(ranges, 3.0, 3.0, off) == ranges).all())

@@ -74,9 +74,7 @@ def test_term_matches_hand_value(name):
 @pytest.mark.parametrize("name", sorted(CASES))
 def test_term_is_the_same_on_jax_arrays_and_in_batches(name):
     x = inputs()
-    batched = RewardInputs(
-        *[v if isinstance(v, float) else jnp.stack([jnp.asarray(v)] * 3) for v in x]
-    )
+    batched = RewardInputs(*[v if isinstance(v, float) else jnp.stack([jnp.asarray(v)] * 3) for v in x])
     out = np.asarray(TERMS[name](batched))
     assert out.shape == (3,)
     np.testing.assert_allclose(out, CASES[name], rtol=1e-5)
@@ -96,7 +94,9 @@ def test_energy_reward_clips_slow_speeds():
     fast = energy_reward(vel, tau, np.array([-2.0]), np.array([0.1]))
     np.testing.assert_allclose(fast, np.exp(-200.0 / 2100.0))
     assert isinstance(slow, np.ndarray)
-    custom = energy_reward(vel, tau, np.array([0.0]), np.array([0.0]), sigma_lin=1.0, sigma_ang=1.0, clip_lin=1.0, clip_ang=1.0)
+    custom = energy_reward(
+        vel, tau, np.array([0.0]), np.array([0.0]), sigma_lin=1.0, sigma_ang=1.0, clip_lin=1.0, clip_ang=1.0
+    )
     np.testing.assert_allclose(custom, np.exp(-200.0 / 2.0))
 
 
@@ -115,10 +115,16 @@ def test_aer_step_reward_formula():
     cfg = aer_seed()
     x = inputs()
     reward, contributions = reward_and_terms(cfg, x, dt_s=0.02)
-    pos = 3.0 * CASES["track_lin_vel_xy_exp"] + 1.5 * CASES["track_ang_vel_z_exp"] + 0.5 * CASES["energy_adaptive"]
+    pos = (
+        3.0 * CASES["track_lin_vel_xy_exp"]
+        + 1.5 * CASES["track_ang_vel_z_exp"]
+        + 0.5 * CASES["energy_adaptive"]
+    )
     neg = sum(w * CASES[n] for n, w in cfg.weights.items() if w < 0)
     assert float(reward) == pytest.approx(0.02 * pos * np.exp(neg / 0.2), rel=1e-5)
-    assert float(contributions["track_lin_vel_xy_exp"]) == pytest.approx(0.02 * 3.0 * CASES["track_lin_vel_xy_exp"])
+    assert float(contributions["track_lin_vel_xy_exp"]) == pytest.approx(
+        0.02 * 3.0 * CASES["track_lin_vel_xy_exp"]
+    )
 
 
 def test_tracking_never_lands_in_the_exponent():
@@ -126,7 +132,12 @@ def test_tracking_never_lands_in_the_exponent():
     # would be ~0 too, so check the other direction: zero penalties give dt * (sum of positive weights)
     # exactly when tracking is perfect and the robot spends no power.
     cfg = RewardConfig(
-        weights={"track_lin_vel_xy_exp": 3.0, "track_ang_vel_z_exp": 1.5, "energy_adaptive": 0.5, "lin_vel_z_l2": -1.0},
+        weights={
+            "track_lin_vel_xy_exp": 3.0,
+            "track_ang_vel_z_exp": 1.5,
+            "energy_adaptive": 0.5,
+            "lin_vel_z_l2": -1.0,
+        },
         sigma_aux=0.2,
     )
     x = inputs(

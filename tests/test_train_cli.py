@@ -10,9 +10,9 @@ import time
 import numpy as np
 import pytest
 import yaml
-from conftest import TINY_TRAIN
 
 from aerloco import checkpoint
+from conftest import TINY_TRAIN
 
 TIMING = {"iteration_s", "steps_per_s"}
 
@@ -45,11 +45,21 @@ def test_run_folder_contents(two_runs):
     assert cfg["task"] == "go2-aer" and cfg["env"]["num_envs"] == 8 and cfg["run"]["seed"] == 7
     info = json.loads((run / "run.json").read_text())
     assert {"argv", "commit", "packages", "card"} <= set(info) and info["packages"]["mujoco"] == "3.17.0"
-    assert [p.name for p in checkpoint.list_checkpoints(run / "checkpoints")] == ["ckpt_000002.npz", "ckpt_000003.npz"]
+    assert [p.name for p in checkpoint.list_checkpoints(run / "checkpoints")] == [
+        "ckpt_000002.npz",
+        "ckpt_000003.npz",
+    ]
     assert (run / "checkpoints" / "best.npz").is_file() or rows(run)[-1]["mean_episode_return"] is None
     r = rows(run)
     assert [x["iteration"] for x in r] == [1, 2, 3] and r[-1]["env_steps"] == 3 * 8 * 4
-    for key in ("mean_reward", "track_lin_vel_error", "mech_power_w", "command_vx_max", "learning_rate", "action_std"):
+    for key in (
+        "mean_reward",
+        "track_lin_vel_error",
+        "mech_power_w",
+        "command_vx_max",
+        "learning_rate",
+        "action_std",
+    ):
         assert r[-1][key] is not None, key
 
 
@@ -88,7 +98,17 @@ def test_sigkill_between_checkpoints_then_resume(tmp_path):
 
     limit = saved_iteration + 2
     subprocess.run(
-        [sys.executable, "-m", "aerloco.cli", "train", "--resume", str(run), "--max-iterations", str(limit), "--no-progress"],
+        [
+            sys.executable,
+            "-m",
+            "aerloco.cli",
+            "train",
+            "--resume",
+            str(run),
+            "--max-iterations",
+            str(limit),
+            "--no-progress",
+        ],
         check=True,
     )
     assert [x["iteration"] for x in rows(run)] == list(range(1, limit + 1))

@@ -32,7 +32,9 @@ def _train_config(args: argparse.Namespace):
         cfg = load_config(Path(args.resume) / "config.yaml")
         for flag in ("task", "preset", "num_envs", "seed"):
             if getattr(args, flag) is not None:
-                raise ConfigError(f"--{flag.replace('_', '-')} cannot change on --resume (the run's config.yaml fixes it)")
+                raise ConfigError(
+                    f"--{flag.replace('_', '-')} cannot change on --resume (the run's config.yaml fixes it)"
+                )
     else:
         cfg = make_task(args.task or "go2-aer", args.preset)
     overrides = list(args.set)
@@ -55,7 +57,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         name = args.run_name or f"{cfg.task}-{cfg.preset}-{time.strftime('%Y%m%d-%H%M%S')}"
         run_dir = Path(args.logdir) / name
         if (run_dir / "config.yaml").exists():
-            raise ConfigError(f"run folder {run_dir} already exists; use --resume {run_dir} or another --run-name")
+            raise ConfigError(
+                f"run folder {run_dir} already exists; use --resume {run_dir} or another --run-name"
+            )
     train(cfg, run_dir, resume=bool(args.resume), argv=sys.argv, progress=not args.no_progress)
     print(f"run folder: {run_dir}")
     return 0
@@ -71,7 +75,9 @@ def _add_train(sub) -> None:
     p.add_argument("--logdir", default="runs", help="parent folder of new runs (default: runs)")
     p.add_argument("--run-name", help="run folder name (default: task-preset-time)")
     p.add_argument("--resume", metavar="RUN", help="continue RUN from its last checkpoint")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override any config field")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override any config field"
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar (logs only)")
     p.set_defaults(func=cmd_train)
 

@@ -24,12 +24,16 @@ def parse_speeds(text: str) -> list[float]:
         else:
             speeds = [float(x) for x in text.split(",") if x.strip()]
     except ValueError:
-        raise ConfigError(f"--speeds {text!r} is not a comma list (0.5,1.0) or start:stop:step with step > 0") from None
+        raise ConfigError(
+            f"--speeds {text!r} is not a comma list (0.5,1.0) or start:stop:step with step > 0"
+        ) from None
     if not speeds or len(speeds) > MAX_SPEEDS:
         raise ConfigError(f"--speeds {text!r} gives {len(speeds)} speeds; allowed 1 to {MAX_SPEEDS}")
     bad = [s for s in speeds if abs(s) > SPEED_LIMIT_MPS]
     if bad:
-        raise ConfigError(f"--speeds {bad} outside the allowed range [-{SPEED_LIMIT_MPS}, {SPEED_LIMIT_MPS}] m/s")
+        raise ConfigError(
+            f"--speeds {bad} outside the allowed range [-{SPEED_LIMIT_MPS}, {SPEED_LIMIT_MPS}] m/s"
+        )
     return [float(s) for s in speeds]
 
 
@@ -38,7 +42,9 @@ def _positive(name: str, value: float) -> None:
         raise ConfigError(f"{name} must be > 0, got {value}")
 
 
-def evaluate_policy(folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float):
+def evaluate_policy(
+    folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float
+):
     """(policy name, [SpeedResult], meta) of one policy folder."""
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
@@ -47,13 +53,22 @@ def evaluate_policy(folder: Path, speeds: list[float], envs_per_speed: int, dura
     policy = load_policy(folder)
     rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s)
     results = [
-        speed_result_from_rollout(r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s)
+        speed_result_from_rollout(
+            r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s
+        )
         for r in rollouts
     ]
     name = folder.name
-    meta = {"source": str(policy.source), "iteration": policy.iteration, "task": policy.cfg.task,
-            "preset": policy.cfg.preset, "mass_kg": mass, "envs_per_speed": envs_per_speed,
-            "duration_s": duration_s, "warmup_s": warmup_s}
+    meta = {
+        "source": str(policy.source),
+        "iteration": policy.iteration,
+        "task": policy.cfg.task,
+        "preset": policy.cfg.preset,
+        "mass_kg": mass,
+        "envs_per_speed": envs_per_speed,
+        "duration_s": duration_s,
+        "warmup_s": warmup_s,
+    }
     return name, results, meta, rollouts
 
 
@@ -78,23 +93,34 @@ def cmd_eval(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     by_policy = {}
     for folder in track(folders, description="evaluating", console=console):
-        name, results, meta, rollouts = evaluate_policy(folder, speeds, args.num_envs, args.duration, args.warmup)
+        name, results, meta, rollouts = evaluate_policy(
+            folder, speeds, args.num_envs, args.duration, args.warmup
+        )
         by_policy[name] = results
         sub = out if len(folders) == 1 else out / name
         sub.mkdir(parents=True, exist_ok=True)
         save_results(sub / "results.json", name, results, meta)
         for r in rollouts:
-            plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", f"{name} at {r.command_vx:g} m/s")
+            plot_gait_diagram(
+                r.contacts,
+                r.dt_s,
+                sub / f"gait_diagram_{r.command_vx:g}.png",
+                f"{name} at {r.command_vx:g} m/s",
+            )
         _print_table(console, name, results, args.check_tracking)
     report = write_report(out, by_policy, title="aerloco evaluation")
     console.print(f"report: {report}")
     if args.check_tracking is not None:
         failed = [
-            (n, r.command_vx) for n, rs in by_policy.items() for r in rs
+            (n, r.command_vx)
+            for n, rs in by_policy.items()
+            for r in rs
             if not (r.tracking_error < args.check_tracking and r.survival == 1.0)
         ]
         if failed:
-            console.print(f"[red]tracking check failed[/] (error >= {args.check_tracking} m/s or a fall): {failed}")
+            console.print(
+                f"[red]tracking check failed[/] (error >= {args.check_tracking} m/s or a fall): {failed}"
+            )
             return 1
         console.print(f"[green]tracking check passed[/]: error < {args.check_tracking} m/s, no falls")
     return 0
@@ -108,8 +134,15 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(
-            f"{r.command_vx:.2f}", f"{r.measured_vx:.3f}", f"{r.tracking_error:.3f}", f"{r.survival:.2f}",
-            f"{r.mean_power_w:.1f}", f"{r.cot:.3f}", r.gait.label, f"{r.gait.mean_duty:.2f}", f"{r.gait.stride_hz:.2f}",
+            f"{r.command_vx:.2f}",
+            f"{r.measured_vx:.3f}",
+            f"{r.tracking_error:.3f}",
+            f"{r.survival:.2f}",
+            f"{r.mean_power_w:.1f}",
+            f"{r.cot:.3f}",
+            r.gait.label,
+            f"{r.gait.mean_duty:.2f}",
+            f"{r.gait.stride_hz:.2f}",
         )
     console.print(table)
 
@@ -123,6 +156,10 @@ def add_commands(sub) -> None:
     p.add_argument("--warmup", type=float, default=2.0, help="leading seconds left out of the statistics")
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
-    p.add_argument("--check-tracking", type=float, metavar="M_PER_S",
-                   help="exit 1 unless every speed tracks within this error with no falls")
+    p.add_argument(
+        "--check-tracking",
+        type=float,
+        metavar="M_PER_S",
+        help="exit 1 unless every speed tracks within this error with no falls",
+    )
     p.set_defaults(func=cmd_eval)

@@ -7,7 +7,14 @@ import math
 from pathlib import Path
 
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
 from rich.table import Table
 
 SUMMARY_KEYS = (
@@ -71,7 +78,9 @@ class RunLogger:
 
 
 def summary_table(row: dict) -> Table:
-    table = Table(title=f"iteration {row['iteration']}  ({row['env_steps'] / 1e6:.1f} M steps)", show_header=False)
+    table = Table(
+        title=f"iteration {row['iteration']}  ({row['env_steps'] / 1e6:.1f} M steps)", show_header=False
+    )
     for key, label in SUMMARY_KEYS:
         if key in row:
             table.add_row(label, f"{row[key]:.4g}")

@@ -85,5 +85,7 @@ def save_policy(folder: Path, policy: Policy) -> Path:
     save_config(policy.cfg, folder / "config.yaml")
     out = folder / "policy.npz"
     tree = {"params": policy.params, "obs_norm": policy.obs_norm}
-    checkpoint.save(out, jax.tree.map(np.asarray, tree), {"task": policy.cfg.task, "iteration": policy.iteration})
+    checkpoint.save(
+        out, jax.tree.map(np.asarray, tree), {"task": policy.cfg.task, "iteration": policy.iteration}
+    )
     return out

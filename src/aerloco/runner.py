@@ -51,7 +51,11 @@ class Curriculum:
     episodes: float = 0.0
 
     def to_dict(self) -> dict:
-        return {"env_steps_per_env": self.env_steps_per_env, "tracking_sum": self.tracking_sum, "episodes": self.episodes}
+        return {
+            "env_steps_per_env": self.env_steps_per_env,
+            "tracking_sum": self.tracking_sum,
+            "episodes": self.episodes,
+        }
 
 
 def save_config(cfg: TaskConfig, path: Path) -> None:
@@ -107,7 +111,11 @@ def run_info(argv: list[str] | None) -> dict:
 
     try:
         commit = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, check=False, cwd=Path(__file__).parent
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=False,
+            cwd=Path(__file__).parent,
         ).stdout.strip()
     except OSError:
         commit = ""
@@ -115,7 +123,9 @@ def run_info(argv: list[str] | None) -> dict:
         "argv": argv if argv is not None else sys.argv,
         "commit": commit or None,
         "python": platform.python_version(),
-        "packages": {p: version(p) for p in ("aerloco", "jax", "jaxlib", "mujoco", "mujoco-mjx", "optax", "numpy")},
+        "packages": {
+            p: version(p) for p in ("aerloco", "jax", "jaxlib", "mujoco", "mujoco-mjx", "optax", "numpy")
+        },
         "devices": [str(d) for d in jax.devices()],
         "card": jax.devices()[0].device_kind,
         "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
@@ -150,7 +160,9 @@ class Trainer:
             raise checkpoint.CheckpointError(f"run {self.run_dir} has no checkpoint to resume from")
         saved, meta = checkpoint.load(ckpts[-1], _saved_part(state))
         if meta.get("task") != self.cfg.task:
-            raise checkpoint.CheckpointError(f"checkpoint {ckpts[-1]} is of task {meta.get('task')!r}, not {self.cfg.task!r}")
+            raise checkpoint.CheckpointError(
+                f"checkpoint {ckpts[-1]} is of task {meta.get('task')!r}, not {self.cfg.task!r}"
+            )
         self.curriculum = Curriculum(**meta.get("curriculum", {}))
         self.best_return = meta.get("best_return", -math.inf)
         # A fresh env batch: derive its key from the iteration so that resumes are reproducible.
@@ -165,7 +177,12 @@ class Trainer:
 
     def save(self) -> None:
         it = self.iteration
-        meta = {"task": self.cfg.task, "iteration": it, "curriculum": self.curriculum.to_dict(), "best_return": self.best_return}
+        meta = {
+            "task": self.cfg.task,
+            "iteration": it,
+            "curriculum": self.curriculum.to_dict(),
+            "best_return": self.best_return,
+        }
         checkpoint.save(checkpoint.checkpoint_path(self.ckpt_dir, it), _saved_part(self.state), meta)
         checkpoint.prune(self.ckpt_dir, self.cfg.run.keep_last)
 
@@ -190,10 +207,16 @@ class Trainer:
                 new = widen_ranges(np.asarray(ranges), per_s, weight, cfg.env.curriculum)
                 if not np.array_equal(np.asarray(new), np.asarray(ranges)):
                     ranges = jax.device_put(jnp.asarray(new, jnp.float32), ranges.sharding)
-                    self.state = self.state._replace(env_state=self.state.env_state._replace(command_ranges=ranges))
+                    self.state = self.state._replace(
+                        env_state=self.state.env_state._replace(command_ranges=ranges)
+                    )
             self.curriculum = Curriculum()
         r = np.asarray(ranges)
-        return {"command_vx_min": float(r[0, 0]), "command_vx_max": float(r[0, 1]), "command_vy_max": float(r[1, 1])}
+        return {
+            "command_vx_min": float(r[0, 0]),
+            "command_vx_max": float(r[0, 1]),
+            "command_vy_max": float(r[1, 1]),
+        }
 
 
 def _truncate_metrics(path: Path, iteration: int) -> None:
@@ -231,7 +254,9 @@ def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
     return out
 
 
-def train(cfg: TaskConfig, run_dir: Path, resume: bool = False, argv: list[str] | None = None, progress: bool = True) -> Path:
+def train(
+    cfg: TaskConfig, run_dir: Path, resume: bool = False, argv: list[str] | None = None, progress: bool = True
+) -> Path:
     """Trains until `cfg.run.max_iterations`; returns the run folder."""
     from aerloco.logs import RunLogger
 
@@ -246,13 +271,23 @@ def train(cfg: TaskConfig, run_dir: Path, resume: bool = False, argv: list[str] 
             dt = time.perf_counter() - t0
             t0 = time.perf_counter()
             row = summarize(raw, cfg) | trainer.step_curriculum({k: float(v) for k, v in raw.items()})
-            row |= {"iteration": it, "env_steps": it * steps_per_iteration, "iteration_s": dt, "steps_per_s": steps_per_iteration / dt}
+            row |= {
+                "iteration": it,
+                "env_steps": it * steps_per_iteration,
+                "iteration_s": dt,
+                "steps_per_s": steps_per_iteration / dt,
+            }
             logger.log(row)
             trainer.save_best(row.get("mean_episode_return", math.nan))
             out_of_time = 0 < cfg.run.time_limit_s <= time.perf_counter() - start
             if it % cfg.run.save_interval == 0 or it == cfg.run.max_iterations or out_of_time:
                 trainer.save()
             if out_of_time:
-                log.info("time limit of %.0f s reached at iteration %d; resume with --resume %s", cfg.run.time_limit_s, it, run_dir)
+                log.info(
+                    "time limit of %.0f s reached at iteration %d; resume with --resume %s",
+                    cfg.run.time_limit_s,
+                    it,
+                    run_dir,
+                )
                 break
     return run_dir

@@ -58,7 +58,10 @@ def _velocity_reward(preset: str) -> RewardConfig:
             weight = 0.0
         if weight > 0:
             return presets.velocity(energy_weight_per_w=-weight)
-    raise ValueError(f"unknown preset {preset!r} for go2-velocity; allowed: plain, energy-<w> with w > 0 (e.g. energy-2e-4)")
+    raise ValueError(
+        f"unknown preset {preset!r} for go2-velocity; allowed: plain, energy-<w> with w > 0 "
+        "(e.g. energy-2e-4)"
+    )
 
 
 def _aer_reward(preset: str) -> RewardConfig:

@@ -96,5 +96,7 @@ def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
-    (state, fell), (contacts, vx, power) = jax.lax.scan(body, (state, jnp.zeros(env.num_envs, bool)), None, steps)
+    (state, fell), (contacts, vx, power) = jax.lax.scan(
+        body, (state, jnp.zeros(env.num_envs, bool)), None, steps
+    )
     return contacts, vx, power, fell

@@ -80,7 +80,9 @@ def cmd_sim2sim(args: argparse.Namespace) -> int:
 
 def add_commands(sub) -> None:
     """Registers `export` and `sim2sim` on an argparse subparsers object."""
-    p = sub.add_parser("export", help="write policy.onnx (normaliser folded in) and policy.json for deployment")
+    p = sub.add_parser(
+        "export", help="write policy.onnx (normaliser folded in) and policy.json for deployment"
+    )
     p.add_argument("policy", metavar="RUN_OR_POLICY", help="run folder (best checkpoint) or policy folder")
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write policy.onnx and policy.json")
     p.set_defaults(func=cmd_export)
@@ -90,7 +92,11 @@ def add_commands(sub) -> None:
     p.add_argument("--speeds", default="0.5,1.0,1.5", help="comma list or start:stop:step, m/s")
     p.add_argument("--duration", type=float, default=10.0, help="seconds per speed")
     p.add_argument("--warmup", type=float, default=2.0, help="leading seconds left out of the statistics")
-    p.add_argument("--physics-dt", type=float, metavar="S",
-                   help="MuJoCo timestep (default: policy.json's); must divide the control period")
+    p.add_argument(
+        "--physics-dt",
+        type=float,
+        metavar="S",
+        help="MuJoCo timestep (default: policy.json's); must divide the control period",
+    )
     p.add_argument("--out", default="sim2sim", metavar="DIR", help="folder for results.json")
     p.set_defaults(func=cmd_sim2sim)

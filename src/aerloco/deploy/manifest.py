@@ -169,7 +169,9 @@ def manifest_to_dict(m: PolicyManifest) -> dict[str, Any]:
         "control_dt_s": m.control_dt_s,
         "physics_dt_s": m.physics_dt_s,
         "decimation": m.decimation,
-        "observation": [{"name": t.name, "size": t.size, "scale": t.scale, "unit": t.unit} for t in m.observation],
+        "observation": [
+            {"name": t.name, "size": t.size, "scale": t.scale, "unit": t.unit} for t in m.observation
+        ],
         "observation_size": m.observation_size,
         "action_size": m.num_joints,
         "observation_notes": OBSERVATION_NOTES,
@@ -225,15 +227,18 @@ def _check(m: PolicyManifest, doc: Mapping[str, Any]) -> None:
     j = m.num_joints
     for name in ("default_joint_pos_rad", "kp_nm_per_rad", "kd_nm_s_per_rad", "torque_limit_nm"):
         if len(getattr(m, name)) != j:
-            raise ManifestError(f"policy.json {name} has {len(getattr(m, name))} entries, joint_names has {j}")
+            raise ManifestError(
+                f"policy.json {name} has {len(getattr(m, name))} entries, joint_names has {j}"
+            )
     if "observation_size" in doc and int(doc["observation_size"]) != m.observation_size:
         raise ManifestError(
             f"policy.json observation sizes sum to {m.observation_size}, observation_size says "
             f"{doc['observation_size']}"
         )
     if m.decimation < 1 or m.physics_dt_s <= 0:
-        raise ManifestError(f"policy.json needs decimation >= 1 and physics_dt_s > 0, got {m.decimation}, "
-                            f"{m.physics_dt_s}")
+        raise ManifestError(
+            f"policy.json needs decimation >= 1 and physics_dt_s > 0, got {m.decimation}, {m.physics_dt_s}"
+        )
     if not np.isclose(m.physics_dt_s * m.decimation, m.control_dt_s, rtol=1e-6):
         raise ManifestError(
             f"policy.json control_dt_s {m.control_dt_s} != physics_dt_s {m.physics_dt_s} x decimation "

@@ -83,7 +83,9 @@ def actor_graph_model(
         inits += [numpy_helper.from_array(w, f"actor_{i}_w"), numpy_helper.from_array(b, f"actor_{i}_b")]
         out = ONNX_OUTPUT if i == last else f"actor_{i}_linear"
         # Gemm with transB=0 takes w in our [in, out] layout as is; the bias row broadcasts over the batch.
-        nodes.append(helper.make_node("Gemm", [x, f"actor_{i}_w", f"actor_{i}_b"], [out], name=f"actor_{i}_gemm"))
+        nodes.append(
+            helper.make_node("Gemm", [x, f"actor_{i}_w", f"actor_{i}_b"], [out], name=f"actor_{i}_gemm")
+        )
         if i != last:
             nodes.append(helper.make_node("Elu", [out], [f"actor_{i}_elu"], alpha=1.0, name=f"actor_{i}_elu"))
             out = f"actor_{i}_elu"
@@ -125,7 +127,10 @@ def export_onnx(policy, out_dir: str | Path) -> tuple[Path, Path]:
     how = NORMALIZATION_NONE if normalizer is None else NORMALIZATION_SUBDIV
     manifest = manifest_from_training(policy, robot, normalization=how, opset=ONNX_OPSET)
     layers = [{k: np.asarray(v) for k, v in layer.items()} for layer in policy.params["actor"]]
-    if layers[0]["w"].shape[0] != manifest.observation_size or layers[-1]["w"].shape[1] != manifest.num_joints:
+    if (
+        layers[0]["w"].shape[0] != manifest.observation_size
+        or layers[-1]["w"].shape[1] != manifest.num_joints
+    ):
         raise ValueError(
             f"actor maps {layers[0]['w'].shape[0]} -> {layers[-1]['w'].shape[1]}, but the robot needs "
             f"{manifest.observation_size} -> {manifest.num_joints}"
@@ -133,8 +138,13 @@ def export_onnx(policy, out_dir: str | Path) -> tuple[Path, Path]:
     model = actor_graph_model(
         layers,
         normalizer,
-        metadata={"task": manifest.task, "preset": manifest.preset, "robot": manifest.robot,
-                  "manifest": MANIFEST_FILE, "normalization": how},
+        metadata={
+            "task": manifest.task,
+            "preset": manifest.preset,
+            "robot": manifest.robot,
+            "manifest": MANIFEST_FILE,
+            "normalization": how,
+        },
     )
     onnx_path = out / ONNX_FILE
     # Write-then-rename: a crash mid-write must not leave a truncated graph next to a fresh manifest.

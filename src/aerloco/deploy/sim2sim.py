@@ -2,9 +2,9 @@
 Menagerie Go2 in plain MuJoCo (C bindings, CPU), scored exactly as `aerloco eval` scores the MJX env.
 
 What differs from training, on purpose: every Menagerie collision geom collides (legs, trunk and head
-with the floor and with each other), Menagerie's own solver settings (Newton, 100 iterations, elliptic
-cones, impratio 100), its joint damping (2 Nm s/rad), frictionloss (0.2 Nm) and armature, and its torque
-motors. The PD law of policy.json runs here at the physics rate:
+with the floor and with each other), Menagerie's own solver settings (for the Go2: Newton, 100 iterations,
+elliptic cones, impratio 100), its joint damping (Go2: 2 Nm s/rad, training: 0), frictionloss (0.2 Nm,
+training: 0) and armature, and its torque motors. The PD law of policy.json runs here at the physics rate:
 ``tau = clip(kp (q_target - q) - kd qdot, +-limit)``, written to ``data.ctrl``. The timestep is policy.json's
 physics_dt_s by default so that the control period and decimation are the trained ones.
 
@@ -17,8 +17,11 @@ Per control step we record, after the last substep:
 * a fall (`FallRule`): base height (free-joint z) below `min_base_height_m`, the base upside down
   (projected gravity z > 0, i.e. tilted past 90 deg), any base-body geom (trunk or head) touching the floor,
   or the physics diverging (non-finite state or a MuJoCo bad-acceleration warning). Hip, thigh and calf
-  contacts with the floor are not falls (training penalises but does not end on them); their share of
-  control steps is reported in the meta.
+  contacts with the floor are not falls by default (training penalises but does not end on them; opt in
+  with `FallRule.leg_floor_contact`); their share of control steps is reported in the meta.
+
+Contacts are read from MuJoCo's contact list, which `mj_step` fills from the state at the start of the
+substep; the env's foot heights (`geom_xpos` after `mjx.step`) lag by the same one substep.
 
 After a fall the simulation goes on (the signals of a robot on the floor), so every rollout keeps its full
 length; `speed_result_from_rollout` then keeps only the survival = 0 flag meaningful. A diverged rollout
@@ -38,7 +41,14 @@ import numpy as np
 
 from aerloco.analysis.report import SpeedResult, save_results, speed_result_from_rollout
 from aerloco.analysis.rollout import SpeedRollout
-from aerloco.deploy.manifest import MANIFEST_FILE, ONNX_FILE, ONNX_INPUT, ONNX_OUTPUT, PolicyManifest, load_manifest
+from aerloco.deploy.manifest import (
+    MANIFEST_FILE,
+    ONNX_FILE,
+    ONNX_INPUT,
+    ONNX_OUTPUT,
+    PolicyManifest,
+    load_manifest,
+)
 
 # The env's observation terms, in the order it concatenates them; sim2sim rebuilds exactly these.
 SUPPORTED_OBSERVATION = (
@@ -59,6 +69,7 @@ class FallRule:
     min_base_height_m: float = 0.12
     max_projected_gravity_z: float = 0.0  # > 0: the base's z axis points below the horizon
     base_floor_contact: bool = True  # trunk or head geoms touching the floor end the run
+    leg_floor_contact: bool = False  # hip/thigh/calf geoms on the floor: off, as in training (penalised only)
 
 
 @dataclass(frozen=True)
@@ -87,7 +98,7 @@ class SpeedTrace:
 
     command_vx: float
     fall_time_s: float | None  # first control step flagged as a fall, in s; None if none
-    fall_reason: str | None  # "base_height" | "upside_down" | "base_contact" | "diverged"
+    fall_reason: str | None  # "base_height" | "upside_down" | "base_contact" | "leg_contact" | "diverged"
     leg_floor_contact_fraction: float  # share of control steps with a hip/thigh/calf touching the floor
 
 
@@ -155,7 +166,9 @@ def policy_observation(manifest: PolicyManifest, terms: dict[str, np.ndarray]) -
     for t in manifest.observation:
         value = np.asarray(terms[t.name], np.float64).reshape(-1)
         if value.shape[0] != t.size:
-            raise ValueError(f"observation term {t.name!r} has {value.shape[0]} entries, policy.json says {t.size}")
+            raise ValueError(
+                f"observation term {t.name!r} has {value.shape[0]} entries, policy.json says {t.size}"
+            )
         parts.append(t.scale * value)
     obs = np.concatenate(parts)
     return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
@@ -225,10 +238,14 @@ def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimM
     actuators = []
     for name, j in zip(manifest.joint_names, joint_ids, strict=True):
         hits = [
-            a for a in range(m.nu) if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == j
+            a
+            for a in range(m.nu)
+            if m.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and m.actuator_trnid[a, 0] == j
         ]
         if len(hits) != 1:
-            raise ValueError(f"joint {name!r} is driven by {len(hits)} actuators in {manifest.menagerie_model}")
+            raise ValueError(
+                f"joint {name!r} is driven by {len(hits)} actuators in {manifest.menagerie_model}"
+            )
         a = hits[0]
         # ctrl must be a torque: a plain motor has a fixed unit gain and no bias.
         is_motor = (
@@ -238,7 +255,9 @@ def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimM
             and m.actuator_gainprm[a, 0] == 1.0
         )
         if not is_motor:
-            raise ValueError(f"actuator of joint {name!r} is not a torque motor; sim2sim writes torques to ctrl")
+            raise ValueError(
+                f"actuator of joint {name!r} is not a torque motor; sim2sim writes torques to ctrl"
+            )
         actuators.append(a)
     feet = np.array([gid(n) for n in manifest.foot_names], dtype=np.int32)
     floor = _floor_geom(m)
@@ -268,7 +287,9 @@ def _base_body(manifest: PolicyManifest) -> str:
 
 
 def _floor_geom(m: mujoco.MjModel) -> int:
-    planes = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE]
+    planes = [
+        g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_PLANE
+    ]
     if len(planes) != 1:
         raise ValueError(f"the scene has {len(planes)} floor planes, expected 1")
     return planes[0]
@@ -301,14 +322,18 @@ def floor_contacts(sim: SimModel, d: mujoco.MjData) -> tuple[np.ndarray, bool, b
     return feet, bool(np.isin(other, sim.base_geom_ids).any()), bool(np.isin(other, sim.leg_geom_ids).any())
 
 
-def fall_reason(qpos: np.ndarray, gravity_b: np.ndarray, base_contact: bool, rule: FallRule) -> str | None:
-    """Which `FallRule` condition the state meets first, or None."""
+def fall_reason(
+    qpos: np.ndarray, gravity_b: np.ndarray, base_contact: bool, leg_contact: bool, rule: FallRule
+) -> str | None:
+    """Which `FallRule` condition the state meets first, or None. qpos [nq], gravity_b [3] (base frame)."""
     if qpos[2] < rule.min_base_height_m:
         return "base_height"
     if gravity_b[2] > rule.max_projected_gravity_z:
         return "upside_down"
     if rule.base_floor_contact and base_contact:
         return "base_contact"
+    if rule.leg_floor_contact and leg_contact:
+        return "leg_contact"
     return None
 
 
@@ -340,7 +365,8 @@ def rollout_speed(
     fall_step, reason, leg_steps = None, None, 0
     for t in range(steps):
         obs = policy_observation(
-            manifest, observation_terms(d.qpos, d.qvel, sim.qpos_adr, sim.qvel_adr, default, command, last_action)
+            manifest,
+            observation_terms(d.qpos, d.qvel, sim.qpos_adr, sim.qvel_adr, default, command, last_action),
         )
         action = np.asarray(act(obs), np.float64).reshape(j)
         action = np.where(np.isfinite(action), action, 0.0)  # as the env does
@@ -360,7 +386,7 @@ def rollout_speed(
         vx[t] = quat_rotate_inverse_np(d.qpos[3:7], d.qvel[0:3])[0]
         leg_steps += leg_contact
         gravity_b = quat_rotate_inverse_np(d.qpos[3:7], np.array([0.0, 0.0, -1.0]))
-        why = fall_reason(d.qpos, gravity_b, base_contact, rule)
+        why = fall_reason(d.qpos, gravity_b, base_contact, leg_contact, rule)
         if why is not None and fall_step is None:
             fall_step, reason = t, why
         last_action = action
@@ -427,7 +453,9 @@ def run_sim2sim(
     manifest = load_manifest(json_path)
     names = tuple(t.name for t in manifest.observation)
     if names != SUPPORTED_OBSERVATION:
-        raise ValueError(f"policy.json observation {names} is not the layout sim2sim builds: {SUPPORTED_OBSERVATION}")
+        raise ValueError(
+            f"policy.json observation {names} is not the layout sim2sim builds: {SUPPORTED_OBSERVATION}"
+        )
     sim = build_sim_model(manifest, physics_dt_s)
     act = onnx_actor(onnx_path)
     steps = round(duration_s / manifest.control_dt_s)

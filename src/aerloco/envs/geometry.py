@@ -12,7 +12,11 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 
-_SPHERE, _CAPSULE, _ELLIPSOID = mujoco.mjtGeom.mjGEOM_SPHERE, mujoco.mjtGeom.mjGEOM_CAPSULE, mujoco.mjtGeom.mjGEOM_ELLIPSOID
+_SPHERE, _CAPSULE, _ELLIPSOID = (
+    mujoco.mjtGeom.mjGEOM_SPHERE,
+    mujoco.mjtGeom.mjGEOM_CAPSULE,
+    mujoco.mjtGeom.mjGEOM_ELLIPSOID,
+)
 _CYLINDER, _BOX = mujoco.mjtGeom.mjGEOM_CYLINDER, mujoco.mjtGeom.mjGEOM_BOX
 SUPPORTED = (_SPHERE, _CAPSULE, _ELLIPSOID, _CYLINDER, _BOX)
 
@@ -27,7 +31,9 @@ def lowest_point_z(pos: jax.Array, mat: jax.Array, size: np.ndarray, types: np.n
     """
     bad = sorted({int(t) for t in types} - {int(t) for t in SUPPORTED})
     if bad:
-        raise ValueError(f"geom types {bad} have no clearance formula; supported: {[int(t) for t in SUPPORTED]}")
+        raise ValueError(
+            f"geom types {bad} have no clearance formula; supported: {[int(t) for t in SUPPORTED]}"
+        )
     up = mat[..., 2, :]  # z-component of each local axis
     axial = jnp.abs(up[..., 2])
     r, half = size[:, 0], size[:, 1]

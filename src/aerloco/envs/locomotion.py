@@ -106,9 +106,13 @@ class LocomotionEnv:
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step of every env; `action` [N, J]. Finished envs come back reset."""
-        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None))(state.data, state.memory, action, state.command_ranges)
+        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None))(
+            state.data, state.memory, action, state.command_ranges
+        )
         data, memory, obs, critic, reward, terminated, time_out, metrics = out
-        return EnvState(data, obs, critic, reward, terminated, time_out, metrics, memory, state.command_ranges)
+        return EnvState(
+            data, obs, critic, reward, terminated, time_out, metrics, memory, state.command_ranges
+        )
 
     def metric_names(self) -> list[str]:
         terms = [f"reward/{n}" for n, w in self.reward_cfg.weights.items() if w != 0]
@@ -185,7 +189,7 @@ class LocomotionEnv:
         return data, power.mean()
 
     def _step_one(self, data, memory: Memory, action, ranges):
-        cfg, rb = self.cfg, self.robot
+        rb = self.robot
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         m = self._model_for(memory)
         data = self._maybe_push(data, memory)
@@ -210,7 +214,9 @@ class LocomotionEnv:
         r = self.cfg.randomization
         if not r.push_enabled:
             return data
-        kick = jax.random.uniform(jax.random.fold_in(memory.key, 1), (2,), minval=-r.push_vel_mps, maxval=r.push_vel_mps)
+        kick = jax.random.uniform(
+            jax.random.fold_in(memory.key, 1), (2,), minval=-r.push_vel_mps, maxval=r.push_vel_mps
+        )
         qvel = jnp.where(memory.push_timer <= 0, data.qvel.at[:2].add(kick), data.qvel)
         return data.replace(qvel=qvel)
 
@@ -234,11 +240,15 @@ class LocomotionEnv:
 
         base_contact = touching(rb.trunk_geom_ids).any()
         per_body = jax.ops.segment_max(
-            touching(rb.undesired_geom_ids).astype(jnp.float32), rb.undesired_geom_group, rb.num_undesired_bodies
+            touching(rb.undesired_geom_ids).astype(jnp.float32),
+            rb.undesired_geom_group,
+            rb.num_undesired_bodies,
         )
         return base_contact, per_body.sum()
 
-    def _reward_inputs(self, data, memory, action, contact, first_contact, air_time, undesired) -> RewardInputs:
+    def _reward_inputs(
+        self, data, memory, action, contact, first_contact, air_time, undesired
+    ) -> RewardInputs:
         rb = self.robot
         base = observations.base_state(data)
         foot_pos = data.geom_xpos[rb.foot_geom_ids]
@@ -265,7 +275,9 @@ class LocomotionEnv:
             action_scale_rad=rb.spec.action_scale_rad,
         )
 
-    def _advance_memory(self, data, memory: Memory, action, inputs, contact, air_now, step_count, ranges) -> Memory:
+    def _advance_memory(
+        self, data, memory: Memory, action, inputs, contact, air_now, step_count, ranges
+    ) -> Memory:
         key, k_cmd = jax.random.split(memory.key)
         resample = memory.command_timer <= 1
         new_cmd = commands.sample_command(k_cmd, ranges, self.cfg.commands.standing_fraction)

@@ -83,7 +83,9 @@ def observe(env, data: mjx.Data, memory) -> tuple[jax.Array, jax.Array]:
         ]
     )
     critic = jnp.concatenate([clean, privileged])
-    return jnp.nan_to_num(noisy, nan=0.0, posinf=0.0, neginf=0.0), jnp.nan_to_num(critic, nan=0.0, posinf=0.0, neginf=0.0)
+    return jnp.nan_to_num(noisy, nan=0.0, posinf=0.0, neginf=0.0), jnp.nan_to_num(
+        critic, nan=0.0, posinf=0.0, neginf=0.0
+    )
 
 
 def _noise(cfg, num_joints: int, key: jax.Array) -> jax.Array:

@@ -9,6 +9,7 @@ tracking rewards landed in the exponent).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -94,4 +95,3 @@ def reward_and_terms(cfg: RewardConfig, x: RewardInputs, dt_s: float) -> tuple[A
     terms = evaluate_terms(cfg, x)
     contributions = {n: dt_s * cfg.weights[n] * v for n, v in terms.items()}
     return combine(cfg, terms, dt_s), contributions
-

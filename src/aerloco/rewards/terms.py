@@ -89,7 +89,9 @@ def energy_reward(
 
 def energy_adaptive(x: RewardInputs, **sigmas: float) -> Array:
     """`energy_reward` on the measured v_x, w_z and the applied torques."""
-    return energy_reward(x.joint_vel, x.joint_torque, x.base_lin_vel_b[..., 0], x.base_ang_vel_b[..., 2], **sigmas)
+    return energy_reward(
+        x.joint_vel, x.joint_torque, x.base_lin_vel_b[..., 0], x.base_ang_vel_b[..., 2], **sigmas
+    )
 
 
 def mech_power_l1(x: RewardInputs) -> Array:

@@ -205,7 +205,9 @@ def _index(robot: RobotSpec, m: mujoco.MjModel, limits: dict[str, float], floor:
         joint_names=joint_names,
         qpos_adr=m.jnt_qposadr[joint_ids].copy(),
         qvel_adr=m.jnt_dofadr[joint_ids].copy(),
-        default_joint_pos_rad=_resolve_pattern_values(joint_names, robot.default_joint_pos_rad, "standing pose"),
+        default_joint_pos_rad=_resolve_pattern_values(
+            joint_names, robot.default_joint_pos_rad, "standing pose"
+        ),
         joint_range_rad=m.jnt_range[joint_ids].copy(),
         torque_limit_nm=np.array([limits[a] for a in act_names]),
         base_body_id=base_id,
