@@ -181,3 +181,27 @@ def test_cli_sim2sim(export_dir, tmp_path, capsys):
         bad = _parse(argv)
         with pytest.raises(ConfigError, match=message.replace("(", r"\(")):
             bad.func(bad)
+
+
+def test_zero_action_stands(export_dir, manifest):
+    """Holding the standing pose through our PD law keeps the full model up on four feet."""
+    from aerloco.deploy.sim2sim import build_sim_model, rollout_speed
+
+    rollout, trace = rollout_speed(
+        build_sim_model(manifest), manifest, lambda obs: np.zeros(12), 0.0, steps=50
+    )
+    assert trace.fall_reason is None and not rollout.fell[0]
+    assert rollout.contacts[0, 5:].all()  # after the 5 mm drop
+    assert np.abs(rollout.base_vx[0, 5:]).max() < 0.1 and rollout.mech_power_w[0, 25:].max() < 5.0
+
+
+def test_fall_rule():
+    from aerloco.deploy.sim2sim import FallRule, fall_reason
+
+    up, rule = np.array([0.0, 0.0, -1.0]), FallRule()
+    qpos = np.array([0.0, 0.0, 0.3])
+    assert fall_reason(qpos, up, False, True, rule) is None  # legs on the floor: not a fall by default
+    assert fall_reason(qpos, up, False, True, FallRule(leg_floor_contact=True)) == "leg_contact"
+    assert fall_reason(np.array([0.0, 0.0, 0.1]), up, False, False, rule) == "base_height"
+    assert fall_reason(qpos, np.array([0.0, 0.3, 0.2]), False, False, rule) == "upside_down"
+    assert fall_reason(qpos, up, True, False, rule) == "base_contact"

@@ -12,6 +12,7 @@ import time
 from pathlib import Path
 
 from aerloco import cli_eval
+from aerloco.deploy import cli as deploy_cli
 from aerloco.config import ConfigError, apply_overrides
 
 USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoundError)
@@ -87,6 +88,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_train(sub)
     cli_eval.add_commands(sub)
+    deploy_cli.add_commands(sub)
     return parser
 
 

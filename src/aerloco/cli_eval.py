@@ -147,7 +147,33 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
     console.print(table)
 
 
+def shipped_policy() -> Path:
+    """`policies/go2-aer-seed` of the source tree (editable installs) or of the working directory."""
+    for root in (Path.cwd(), Path(__file__).resolve().parents[2]):
+        folder = root / "policies" / "go2-aer-seed"
+        if (folder / "config.yaml").is_file():
+            return folder
+    raise ConfigError("no shipped policy found (policies/go2-aer-seed); run from the repository or pass --policy")
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """A short sweep of the shipped policy on the CPU: tables, plots and report.html."""
+    args.policy = args.policy or str(shipped_policy())
+    args.compare = []
+    args.check_tracking = None
+    return cmd_eval(args)
+
+
 def add_commands(sub) -> None:
+    d = sub.add_parser("demo", help="evaluate the shipped Go2 policy over a short sweep and write the report")
+    d.add_argument("--policy", help="policy folder (default: policies/go2-aer-seed)")
+    d.add_argument("--speeds", default="0.5,1.0,1.5,2.0")
+    d.add_argument("--num-envs", type=int, default=4, help="envs per speed")
+    d.add_argument("--duration", type=float, default=6.0)
+    d.add_argument("--warmup", type=float, default=2.0)
+    d.add_argument("--out", default="aerloco-demo")
+    d.set_defaults(func=cmd_demo)
+
     p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
     p.add_argument("policy", metavar="RUN_OR_POLICY")
     p.add_argument("--speeds", default="0.25:3.0:0.25", help="comma list or start:stop:step, m/s")

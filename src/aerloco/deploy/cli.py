@@ -33,7 +33,8 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def _check_sim2sim_args(args: argparse.Namespace) -> None:
-    from aerloco.deploy.manifest import MANIFEST_FILE, ONNX_FILE
+    from aerloco.deploy.manifest import MANIFEST_FILE, ONNX_FILE, load_manifest
+    from aerloco.deploy.sim2sim import sim_timing
 
     folder = Path(args.policy_dir)
     missing = [n for n in (ONNX_FILE, MANIFEST_FILE) if not (folder / n).is_file()]
@@ -45,8 +46,15 @@ def _check_sim2sim_args(args: argparse.Namespace) -> None:
         raise ConfigError(f"--duration {args.duration} must be a number of seconds > 0")
     if not (math.isfinite(args.warmup) and 0 <= args.warmup < args.duration):
         raise ConfigError(f"--warmup {args.warmup} must be >= 0 and shorter than --duration {args.duration}")
-    if args.physics_dt is not None and not (math.isfinite(args.physics_dt) and args.physics_dt > 0):
-        raise ConfigError(f"--physics-dt {args.physics_dt} must be a timestep in seconds > 0")
+    if args.physics_dt is not None:
+        manifest = load_manifest(folder / MANIFEST_FILE)
+        try:
+            sim_timing(manifest, args.physics_dt)
+        except ValueError:
+            raise ConfigError(
+                f"--physics-dt {args.physics_dt} must be > 0 and divide the policy's control period "
+                f"{manifest.control_dt_s} s (e.g. {manifest.physics_dt_s} or {manifest.control_dt_s / 10:g})"
+            ) from None
 
 
 def cmd_sim2sim(args: argparse.Namespace) -> int:
@@ -55,13 +63,7 @@ def cmd_sim2sim(args: argparse.Namespace) -> int:
 
     speeds = parse_speeds(args.speeds)
     _check_sim2sim_args(args)
-    try:
-        result = run_sim2sim(args.policy_dir, speeds, args.duration, args.warmup, args.out, args.physics_dt)
-    except ValueError as err:
-        # A physics dt that does not divide the control period is bad input, named with its flag.
-        if args.physics_dt is not None and "physics dt" in str(err):
-            raise ConfigError(f"--physics-dt: {err}") from None
-        raise
+    result = run_sim2sim(args.policy_dir, speeds, args.duration, args.warmup, args.out, args.physics_dt)
     solver = result.meta["solver"]
     print(
         f"mujoco {result.meta['mujoco_version']}: {solver['solver']}, {solver['cone']}, "

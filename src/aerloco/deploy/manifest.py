@@ -19,9 +19,13 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from aerloco.policy import Policy
+    from aerloco.robots.spec import RobotModel
 
 FORMAT_VERSION = 1
 ONNX_FILE = "policy.onnx"
@@ -98,8 +102,10 @@ class PolicyManifest:
         return sum(t.size for t in self.observation)
 
 
-def manifest_from_training(policy, robot, normalization: str, opset: int) -> PolicyManifest:
-    """The manifest of `policy` (an `aerloco.policy.Policy`) trained on `robot` (its `RobotModel`)."""
+def manifest_from_training(
+    policy: Policy, robot: RobotModel, normalization: str, opset: int
+) -> PolicyManifest:
+    """The manifest of `policy` trained on `robot` (the compiled training model of its config)."""
     from aerloco.envs.observations import policy_layout
 
     cfg, spec = policy.cfg, robot.spec

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -28,6 +29,9 @@ from aerloco.deploy.manifest import (
     manifest_from_training,
     save_manifest,
 )
+
+if TYPE_CHECKING:
+    from aerloco.policy import Policy
 
 ONNX_OPSET = 17
 # IR version 8 is the one that goes with opset 17; a newer IR would shut out older runtimes for nothing.
@@ -110,8 +114,8 @@ def actor_graph_model(
     return model
 
 
-def export_onnx(policy, out_dir: str | Path) -> tuple[Path, Path]:
-    """Writes `policy.onnx` and `policy.json` of `policy` (an `aerloco.policy.Policy`) into `out_dir`.
+def export_onnx(policy: Policy, out_dir: str | Path) -> tuple[Path, Path]:
+    """Writes `policy.onnx` and `policy.json` of `policy` into `out_dir`.
 
     Returns:
         (onnx path, json path).
@@ -156,7 +160,7 @@ def export_onnx(policy, out_dir: str | Path) -> tuple[Path, Path]:
 
 
 def onnx_session(onnx_path: str | Path):
-    """A single-threaded CPU onnxruntime session: one small MLP per control step gains nothing from threads."""
+    """A single-threaded CPU onnxruntime session: one small MLP per step gains nothing from threads."""
     import onnxruntime as ort
 
     options = ort.SessionOptions()
@@ -165,7 +169,7 @@ def onnx_session(onnx_path: str | Path):
     return ort.InferenceSession(str(onnx_path), options, providers=["CPUExecutionProvider"])
 
 
-def max_export_error(policy, onnx_path: str | Path, num_obs: int = 256, seed: int = 0) -> float:
+def max_export_error(policy: Policy, onnx_path: str | Path, num_obs: int = 256, seed: int = 0) -> float:
     """Largest |onnxruntime - JAX `policy.act`| over `num_obs` random observations drawn around the
     normaliser's statistics (standard normal without one)."""
     session = onnx_session(onnx_path)

@@ -72,6 +72,9 @@ class FallRule:
     leg_floor_contact: bool = False  # hip/thigh/calf geoms on the floor: off, as in training (penalised only)
 
 
+DEFAULT_FALL_RULE = FallRule()
+
+
 @dataclass(frozen=True)
 class SimModel:
     """The full Menagerie model plus the indices sim2sim needs, all in policy joint order (J joints)."""
@@ -204,14 +207,16 @@ def build_sim_model(manifest: PolicyManifest, physics_dt_s: float | None = None)
 
     if manifest.robot not in ROBOTS:
         raise ValueError(f"policy.json robot {manifest.robot!r} is unknown; allowed: {sorted(ROBOTS)}")
-    dt, decimation = _timing(manifest, physics_dt_s)
+    dt, decimation = sim_timing(manifest, physics_dt_s)
     spec = load_spec(ROBOTS[manifest.robot])
     spec.option.timestep = dt
     m = spec.compile()
     return _index(manifest, m, decimation)
 
 
-def _timing(manifest: PolicyManifest, physics_dt_s: float | None) -> tuple[float, int]:
+def sim_timing(manifest: PolicyManifest, physics_dt_s: float | None) -> tuple[float, int]:
+    """(physics timestep s, decimation): policy.json's, or `physics_dt_s` with the decimation that keeps the
+    control period; ValueError when `physics_dt_s` does not divide it."""
     if physics_dt_s is None:
         return manifest.physics_dt_s, manifest.decimation
     ratio = manifest.control_dt_s / physics_dt_s if physics_dt_s > 0 else math.nan
@@ -350,7 +355,7 @@ def rollout_speed(
     act: Callable[[np.ndarray], np.ndarray],
     command_vx: float,
     steps: int,
-    rule: FallRule = FallRule(),  # noqa: B008 (frozen, so a shared default is safe)
+    rule: FallRule = DEFAULT_FALL_RULE,
 ) -> tuple[SpeedRollout, SpeedTrace]:
     """`steps` control steps at command [command_vx, 0, 0]; `act` maps obs [D] float32 to action [J]."""
     m = sim.mj_model
@@ -434,7 +439,7 @@ def run_sim2sim(
     warmup_s: float,
     out_dir: str | Path | None = None,
     physics_dt_s: float | None = None,
-    rule: FallRule = FallRule(),  # noqa: B008 (frozen, so a shared default is safe)
+    rule: FallRule = DEFAULT_FALL_RULE,
 ) -> Sim2SimResult:
     """Runs the exported policy in `policy_dir` at each forward speed (m/s), one robot per speed.
 
@@ -486,7 +491,7 @@ def run_sim2sim(
         "envs_per_speed": 1,
         "duration_s": duration_s,
         "warmup_s": warmup_s,
-        "contact_rule": "MuJoCo contact between the foot geom and the floor after the control step's last substep",
+        "contact_rule": "MuJoCo lists a foot-floor contact at the control step's last substep",
         "fall_rule": asdict(rule) | {"also": "non-finite state or MuJoCo bad-acceleration warning"},
         "per_speed": [asdict(t) for t in traces],
     }
