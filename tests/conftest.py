@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+os.environ.setdefault("MUJOCO_GL", "osmesa")  # offscreen rendering on a CPU-only machine (libosmesa6)
 # A persistent compilation cache shared by the test process and the CLI subprocesses it starts:
 # a tiny training run compiles in ~50 s on 2 cores, and in ~10 s once cached.
 os.environ.setdefault(

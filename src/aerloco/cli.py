@@ -98,6 +98,10 @@ def main(argv: list[str] | None = None) -> int:
         logging.getLogger(noisy).setLevel(logging.ERROR)
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.command in ("play", "demo"):
+        from aerloco.analysis.video import choose_gl_backend
+
+        choose_gl_backend()  # must precede the first import of mujoco
     try:
         return args.func(args)
     except _user_errors() as err:

@@ -91,7 +91,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
-    by_policy = {}
+    by_policy, diagrams = {}, []
     for folder in track(folders, description="evaluating", console=console):
         name, results, meta, rollouts = evaluate_policy(
             folder, speeds, args.num_envs, args.duration, args.warmup
@@ -101,14 +101,13 @@ def cmd_eval(args: argparse.Namespace) -> int:
         sub.mkdir(parents=True, exist_ok=True)
         save_results(sub / "results.json", name, results, meta)
         for r in rollouts:
-            plot_gait_diagram(
-                r.contacts,
-                r.dt_s,
-                sub / f"gait_diagram_{r.command_vx:g}.png",
-                f"{name} at {r.command_vx:g} m/s",
-            )
+            title = f"{name} at {r.command_vx:g} m/s"
+            png = plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", title)
+            diagrams.append((png, f"Footfalls: {title}"))
         _print_table(console, name, results, args.check_tracking)
-    report = write_report(out, by_policy, title="aerloco evaluation")
+        if args.video and len(folders) == 1:
+            _write_video(folder, rollouts, Path(args.video), console)
+    report = write_report(out, by_policy, title="aerloco evaluation", extra_figures=diagrams)
     console.print(f"report: {report}")
     if args.check_tracking is not None:
         failed = [
@@ -124,6 +123,20 @@ def cmd_eval(args: argparse.Namespace) -> int:
             return 1
         console.print(f"[green]tracking check passed[/]: error < {args.check_tracking} m/s, no falls")
     return 0
+
+
+def _write_video(folder: Path, rollouts, path: Path, console) -> None:
+    from aerloco.analysis.video import render_rollouts
+    from aerloco.robots import ROBOTS, build_model
+    from aerloco.runner import load_config
+
+    cfg = load_config(folder / "config.yaml")
+    try:
+        render_rollouts(build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True), rollouts, path)
+        console.print(f"video: {path}")
+    except Exception as err:  # no OpenGL here: the report is still complete without the video
+        console.print(f"[yellow]no video[/] ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
+                      "install an OpenGL backend (Debian: libosmesa6) or set MUJOCO_GL")
 
 
 def _print_table(console, name: str, results, threshold: float | None) -> None:
@@ -147,6 +160,47 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
     console.print(table)
 
 
+def cmd_play(args: argparse.Namespace) -> int:
+    """Rolls the policy at each speed and writes a video (or replays it in a viewer window)."""
+    from aerloco.analysis.rollout import rollout_speeds
+    from aerloco.policy import load_policy
+    from aerloco.robots import ROBOTS, build_model
+
+    speeds = parse_speeds(args.speeds if args.speeds else str(args.speed))
+    _positive("--duration", args.duration)
+    if not (Path(args.policy) / "config.yaml").is_file():
+        raise ConfigError(f"{args.policy} is not a run or policy folder (no config.yaml)")
+    policy = load_policy(args.policy)
+    rollouts, _ = rollout_speeds(policy, speeds, 1, args.duration)
+    model = build_model(ROBOTS[policy.cfg.robot], policy.cfg.env.physics, keep_visuals=True)
+    if args.video:
+        from aerloco.analysis.video import render_rollouts
+
+        print(f"video: {render_rollouts(model, rollouts, Path(args.video))}")
+        return 0
+    return _replay_in_viewer(model, rollouts)
+
+
+def _replay_in_viewer(model, rollouts) -> int:
+    import os
+    import time
+
+    import mujoco
+    import mujoco.viewer
+
+    if not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        raise ConfigError("no display for a viewer window; pass --video out.mp4 to render offscreen")
+    data = mujoco.MjData(model.mj_model)
+    with mujoco.viewer.launch_passive(model.mj_model, data) as viewer:
+        for r in rollouts:
+            for qpos in r.qpos[0]:
+                data.qpos[:] = qpos
+                mujoco.mj_forward(model.mj_model, data)
+                viewer.sync()
+                time.sleep(r.dt_s)
+    return 0
+
+
 def shipped_policy() -> Path:
     """`policies/go2-aer-seed` of the source tree (editable installs) or of the working directory."""
     for root in (Path.cwd(), Path(__file__).resolve().parents[2]):
@@ -161,10 +215,18 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.policy = args.policy or str(shipped_policy())
     args.compare = []
     args.check_tracking = None
+    args.video = str(Path(args.out) / "demo.mp4")
     return cmd_eval(args)
 
 
 def add_commands(sub) -> None:
+    p = sub.add_parser("play", help="roll a policy at fixed speeds: a video or a viewer window")
+    p.add_argument("policy", metavar="RUN_OR_POLICY")
+    p.add_argument("--speed", type=float, default=1.0, help="forward speed command, m/s")
+    p.add_argument("--speeds", help="several speeds in one video: comma list or start:stop:step")
+    p.add_argument("--duration", type=float, default=5.0, help="seconds per speed")
+    p.add_argument("--video", metavar="OUT.mp4", help="render offscreen to this file")
+    p.set_defaults(func=cmd_play)
     d = sub.add_parser("demo", help="evaluate the shipped Go2 policy over a short sweep and write the report")
     d.add_argument("--policy", help="policy folder (default: policies/go2-aer-seed)")
     d.add_argument("--speeds", default="0.5,1.0,1.5,2.0")
@@ -182,6 +244,7 @@ def add_commands(sub) -> None:
     p.add_argument("--warmup", type=float, default=2.0, help="leading seconds left out of the statistics")
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
+    p.add_argument("--video", metavar="OUT.mp4", help="also render env 0 of every speed to this file")
     p.add_argument(
         "--check-tracking",
         type=float,

@@ -282,6 +282,7 @@ def write_report(
     results_by_policy: Mapping[str, Sequence[SpeedResult]],
     title: str,
     training_metrics: Mapping[str, Sequence[Mapping[str, Any]]] | None = None,
+    extra_figures: Sequence[tuple[Path, str]] = (),
 ) -> Path:
     """Write ``out_dir/report.html``: plots embedded as base64 PNG, one results table per policy.
 
@@ -293,13 +294,14 @@ def write_report(
         results_by_policy: policy name -> its speed results.
         title: report title.
         training_metrics: optional policy name -> metrics.jsonl rows, for training-curve figures.
+        extra_figures: more (PNG path, caption) pairs to embed after the plots, e.g. footfall diagrams.
 
     Returns:
         path of report.html.
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    plots = _render_plots(out, results_by_policy, training_metrics)
+    plots = [*_render_plots(out, results_by_policy, training_metrics), *extra_figures]
     figures = [_img_tag(png, caption) for png, caption in plots]
     tables = [_policy_table(name, results) for name, results in results_by_policy.items()]
     doc = "\n".join(

@@ -28,6 +28,7 @@ class SpeedRollout:
     mech_power_w: np.ndarray  # [E, T]
     fell: np.ndarray  # [E] bool
     dt_s: float
+    qpos: np.ndarray | None = None  # [E, T, nq] for rendering
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -64,7 +65,7 @@ def rollout_speeds(
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     run = jax.jit(lambda key: _run(env, policy, command, steps, key))
-    contacts, vx, power, fell = jax.device_get(run(jax.random.PRNGKey(seed)))
+    contacts, vx, power, qpos, fell = jax.device_get(run(jax.random.PRNGKey(seed)))
     out = []
     for i, v in enumerate(speeds):
         sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
@@ -76,6 +77,7 @@ def rollout_speeds(
                 mech_power_w=np.swapaxes(power[:, sl], 0, 1),
                 fell=fell[sl],
                 dt_s=env.dt,
+                qpos=np.swapaxes(qpos[:, sl], 0, 1),
             )
         )
     return out, env.robot.total_mass_kg
@@ -91,12 +93,16 @@ def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
         state, fell = carry
         state = env.step(state, policy.act(state.obs))
         fell = fell | state.terminated
-        record = (state.memory.foot_contact, state.metrics["base_vx"], state.metrics["mech_power_w"])
+        record = (
+            state.memory.foot_contact,
+            state.metrics["base_vx"],
+            state.metrics["mech_power_w"],
+            state.data.qpos,
+        )
         # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
-    (state, fell), (contacts, vx, power) = jax.lax.scan(
-        body, (state, jnp.zeros(env.num_envs, bool)), None, steps
-    )
-    return contacts, vx, power, fell
+    carry = (state, jnp.zeros(env.num_envs, bool))
+    (state, fell), (contacts, vx, power, qpos) = jax.lax.scan(body, carry, None, steps)
+    return contacts, vx, power, qpos, fell

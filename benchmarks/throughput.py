@@ -1,0 +1,378 @@
+"""Training throughput of aerloco on one accelerator: env ceiling, our PPO, and rsl-rl-lib on the same env.
+
+For each `--num-envs` (run in ascending order, all in this one process, on `jax.devices()[0]`):
+
+1. ceiling: the jitted env step alone with zero actions (physics + observations + rewards), a
+   `jax.lax.scan` of `--ceiling-steps` steps inside one jit; env steps/s over `--ceiling-repeats` calls
+   after a warm-up call, compile excluded.
+2. train: `aerloco.rl.ppo.make_train_iteration` (rollout of `ppo.num_steps_per_env` steps + GAE + PPO
+   update), compiled ahead of time (`compile_s`), one untimed warm-up iteration, then `--iterations` timed
+   ones, each read back to the host as the `aerloco train` loop does; env steps/s =
+   num_envs * num_steps_per_env * iterations / time.
+3. peer: rsl-rl-lib's `OnPolicyRunner` with the same hyperparameters (`rsl_rl_adapter.rsl_rl_train_cfg`)
+   on the same jitted JAX env through a DLPack `VecEnv` (`rsl_rl_adapter.JaxVecEnv`), no log folder (so no
+   writer, no console log, no checkpoints); `learn(1)` as warm-up, then `learn(--iterations)` timed. The
+   split into collection and update time is rsl_rl's own (its `collect_time` / `learn_time`).
+
+Memory: `peak_gpu_mem_gb` is JAX's `peak_bytes_in_use` (1e9 bytes) after the train phase; the JAX
+allocator cannot reset its peak, so it is the process peak so far (hence the ascending order). JAX does
+not preallocate here (`XLA_PYTHON_CLIENT_PREALLOCATE=false` unless already set) so that torch finds
+memory for the peer; `rsl_rl_torch_peak_gpu_mem_gb` is `torch.cuda.max_memory_allocated` of the peer.
+Both are None on a CPU. A phase that fails (e.g. out of memory) is recorded as an error, and the run goes on.
+
+Output: `<out>/<card>-<commit>.json` (card from `device_kind`, e.g. "h100"; commit from
+`git rev-parse --short HEAD`, else "nogit") and a table on the console.
+
+On one H100/H200 (MENAGERIE_ROOT set; rsl-rl-lib carried as wheels, see below):
+
+    python benchmarks/throughput.py                          # 4096,16384 envs, 10 iterations, all three
+    python benchmarks/throughput.py --num-envs 4096 --skip-peer
+
+The CPU check that every path works (2 cores, a few minutes; results to /tmp, not committed):
+
+    python benchmarks/throughput.py --num-envs 8 --iterations 2 --ceiling-steps 10 --ceiling-repeats 2 \\
+        --set ppo.num_steps_per_env=4 --set ppo.num_mini_batches=2 \\
+        --set 'ppo.actor_hidden=[32]' --set 'ppo.critic_hidden=[32]' --out /tmp/aerloco-bench
+
+The peer needs torch and rsl-rl-lib==5.5.1, whose requirements are torch>=2.6, tensordict>=0.7,
+numpy>=1.16.4, tensorboard, GitPython, onnx, onnxscript>=0.5.4 (tensordict 0.15.3 needs torch>=2.11,
+pyvers>=0.2,<0.3, cloudpickle, numpy; GitPython needs gitdb>=4.0.1,<5, which needs smmap>=3.0.1,<6). At run
+time with no log folder only torch, tensordict and GitPython (imported by rsl_rl's logger) are used.
+The GPU image (torch 2.11) already has numpy, tensorboard, onnx, onnxscript, cloudpickle, so the wheels
+to carry are: rsl_rl_lib-5.5.1, tensordict-0.15.3, pyvers-0.2.3, GitPython-3.2.1, gitdb-4.0.12,
+smmap-5.0.3 (all pure Python).
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
+
+import argparse
+import contextlib
+import dataclasses
+import io
+import json
+import re
+import subprocess
+import sys
+import time
+import traceback
+from collections.abc import Callable
+from datetime import UTC, datetime
+from functools import partial
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+
+from aerloco.config import apply_overrides, to_dict
+from aerloco.rl import ppo
+from aerloco.tasks import TaskConfig, build_env, make_task
+
+REPO = Path(__file__).resolve().parents[1]
+GB = 1e9
+
+
+# --------------------------------------------------------------------------------------------- helpers
+
+
+def card_name(device_kind: str) -> str:
+    """Short lowercase card name: "NVIDIA H100 80GB HBM3" -> "h100", "NVIDIA H200" -> "h200", "cpu"."""
+    kind = device_kind.lower().replace("nvidia", " ")
+    match = re.search(r"\b([a-z]+\d+[a-z]*)\b", kind)
+    if match:
+        return match.group(1)
+    return re.sub(r"[^a-z0-9]+", "-", kind).strip("-") or "unknown"
+
+
+def git_commit() -> tuple[str, bool | None]:
+    """(short commit, working tree dirty) of this checkout; ("nogit", None) outside git."""
+    try:
+        commit = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=REPO, check=True
+        ).stdout.strip()
+        status = subprocess.run(
+            ["git", "status", "--porcelain"], capture_output=True, text=True, cwd=REPO, check=True
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return "nogit", None
+    return commit or "nogit", bool(status.strip())
+
+
+def version(package: str) -> str | None:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return None
+
+
+def jax_peak_gb(device: jax.Device) -> float | None:
+    stats = device.memory_stats()
+    if not stats or "peak_bytes_in_use" not in stats:
+        return None
+    return stats["peak_bytes_in_use"] / GB
+
+
+def parse_num_envs(text: str) -> list[int]:
+    try:
+        values = sorted({int(v) for v in text.split(",") if v.strip()})
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--num-envs takes comma-separated integers, got {text!r}") from None
+    if not values or min(values) < 1:
+        raise argparse.ArgumentTypeError(f"--num-envs needs positive integers, got {text!r}")
+    return values
+
+
+def task_config(args: argparse.Namespace, num_envs: int) -> TaskConfig:
+    cfg = apply_overrides(make_task(args.task, args.preset), args.set)
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=num_envs))
+
+
+def guarded(name: str, row: dict, fn: Callable[[], dict]) -> None:
+    """Runs one phase; its results go into `row`, or its error into `row["errors"][name]`."""
+    try:
+        row.update(fn())
+    except Exception as err:  # one failing phase must not lose the others' numbers
+        traceback.print_exc()
+        row.setdefault("errors", {})[name] = f"{type(err).__name__}: {err}"[:2000]
+
+
+# --------------------------------------------------------------------------------------------- phases
+
+
+def bench_ceiling(env: Any, device: jax.Device, steps: int, repeats: int, seed: int) -> dict:
+    """Env steps/s of `steps` zero-action steps scanned inside one jit."""
+    zeros = jnp.zeros((env.num_envs, env.action_size), jnp.float32, device=device)
+
+    def run(state: Any) -> Any:
+        return jax.lax.scan(lambda s, _: (env.step(s, zeros), None), state, None, length=steps)[0]
+
+    state = ppo.unalias(jax.device_put(jax.jit(env.reset)(jax.random.PRNGKey(seed)), device))
+    start = time.perf_counter()
+    compiled = jax.jit(run, donate_argnums=0).lower(state).compile()
+    compile_s = time.perf_counter() - start
+    state = jax.block_until_ready(compiled(state))  # warm-up
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        state = jax.block_until_ready(compiled(state))
+        times.append(time.perf_counter() - start)
+    del state
+    return {
+        "ceiling_steps_per_s": env.num_envs * steps * repeats / sum(times),
+        "ceiling_compile_s": compile_s,
+        "ceiling_call_s": times,
+        "jax_peak_gpu_mem_gb_after_ceiling": jax_peak_gb(device),
+    }
+
+
+def bench_train(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, seed: int) -> dict:
+    """Our jitted PPO iteration: compile time, then env steps/s over `iterations` iterations."""
+    state = ppo.init_train_state(env, cfg.ppo, jax.random.PRNGKey(seed))
+    state = ppo.shard_train_state(state, [device])
+    start = time.perf_counter()
+    compiled = ppo.make_train_iteration(env, cfg.ppo, devices=[device]).lower(state).compile()
+    compile_s = time.perf_counter() - start
+    start = time.perf_counter()
+    state, metrics = compiled(state)
+    jax.device_get(metrics)
+    first_s = time.perf_counter() - start
+    times = []
+    for _ in range(iterations):
+        start = time.perf_counter()
+        state, metrics = compiled(state)
+        last = jax.device_get(metrics)
+        times.append(time.perf_counter() - start)
+    del state
+    steps = env.num_envs * cfg.ppo.num_steps_per_env
+    return {
+        "train_steps_per_s": steps * iterations / sum(times),
+        "compile_s": compile_s,
+        "train_first_iteration_s": first_s,
+        "train_iteration_s": times,
+        "train_last_mean_reward": float(last["mean_reward"]),
+        "peak_gpu_mem_gb": jax_peak_gb(device),
+    }
+
+
+def bench_peer(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, seed: int) -> dict:
+    """rsl-rl-lib's OnPolicyRunner on the same JAX env: env steps/s over `iterations` iterations."""
+    here = str(Path(__file__).resolve().parent)
+    if here not in sys.path:
+        sys.path.insert(0, here)
+    import torch
+    from rsl_rl.runners import OnPolicyRunner
+
+    from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg
+
+    torch.manual_seed(seed)
+    vec_env = JaxVecEnv(env, jax.random.PRNGKey(seed), device)
+    on_cuda = vec_env.device.startswith("cuda")
+    if on_cuda:
+        torch.cuda.set_device(vec_env.device)
+        torch.cuda.reset_peak_memory_stats()
+    env_compile_s = vec_env.compile()
+    with contextlib.redirect_stdout(io.StringIO()):  # it prints both models
+        runner = OnPolicyRunner(vec_env, rsl_rl_train_cfg(cfg.ppo, seed), log_dir=None, device=vec_env.device)
+
+    split: list[tuple[float, float]] = []
+    log = runner.logger.log
+
+    def record(**kwargs: Any) -> None:
+        split.append((kwargs["collect_time"], kwargs["learn_time"]))
+        log(**kwargs)
+
+    runner.logger.log = record
+
+    def sync() -> None:
+        if on_cuda:
+            torch.cuda.synchronize()
+
+    start = time.perf_counter()
+    runner.learn(num_learning_iterations=1)
+    sync()
+    first_s = time.perf_counter() - start
+    start = time.perf_counter()
+    runner.learn(num_learning_iterations=iterations)
+    sync()
+    elapsed = time.perf_counter() - start
+    timed = split[1:]
+    row = {
+        "rsl_rl_steps_per_s": env.num_envs * cfg.ppo.num_steps_per_env * iterations / elapsed,
+        "rsl_rl_env_compile_s": env_compile_s,
+        "rsl_rl_first_iteration_s": first_s,
+        "rsl_rl_collection_s": sum(c for c, _ in timed) / len(timed),
+        "rsl_rl_update_s": sum(u for _, u in timed) / len(timed),
+        "rsl_rl_learning_rate": float(runner.alg.learning_rate),
+        "rsl_rl_config_mismatches": rsl_rl_mismatches(cfg.ppo),
+        "rsl_rl_torch_peak_gpu_mem_gb": torch.cuda.max_memory_allocated() / GB if on_cuda else None,
+        "jax_peak_gpu_mem_gb_after_peer": jax_peak_gb(device),
+    }
+    del runner, vec_env
+    if on_cuda:
+        torch.cuda.empty_cache()
+    return row
+
+
+# --------------------------------------------------------------------------------------------- report
+
+
+def _fmt(value: Any, digits: int = 0) -> str:
+    if value is None:
+        return "-"
+    return f"{value:,.{digits}f}"
+
+
+def print_table(result: dict) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"aerloco throughput on {result['device_kind']} ({result['commit']})")
+    for name in ("envs", "ceiling steps/s", "train steps/s", "rsl_rl steps/s", "train / rsl_rl"):
+        table.add_column(name, justify="right")
+    for name in ("rsl_rl collect / update s", "compile s", "peak JAX GB", "peak torch GB"):
+        table.add_column(name, justify="right")
+    for run in result["runs"]:
+        train, peer = run.get("train_steps_per_s"), run.get("rsl_rl_steps_per_s")
+        split = "-"
+        if run.get("rsl_rl_collection_s") is not None:
+            split = f"{run['rsl_rl_collection_s']:.3f} / {run['rsl_rl_update_s']:.3f}"
+        table.add_row(
+            str(run["num_envs"]),
+            _fmt(run.get("ceiling_steps_per_s")),
+            _fmt(train),
+            _fmt(peer),
+            f"{train / peer:.2f}x" if train and peer else "-",
+            split,
+            _fmt(run.get("compile_s"), 1),
+            _fmt(run.get("peak_gpu_mem_gb"), 2),
+            _fmt(run.get("rsl_rl_torch_peak_gpu_mem_gb"), 2),
+        )
+    Console().print(table)
+    for run in result["runs"]:
+        for phase, err in run.get("errors", {}).items():
+            Console().print(f"[red]{run['num_envs']} envs, {phase} failed:[/red] {err}")
+
+
+# --------------------------------------------------------------------------------------------- main
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--num-envs", type=parse_num_envs, default=[4096, 16384], help="comma list, e.g. 4096,16384"
+    )
+    p.add_argument("--iterations", type=int, default=10, help="timed training iterations (ours and rsl_rl's)")
+    p.add_argument("--skip-peer", action="store_true", help="skip the rsl-rl-lib run")
+    p.add_argument("--task", default="go2-aer")
+    p.add_argument("--preset", default="seed")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="config override, repeatable"
+    )
+    p.add_argument("--ceiling-steps", type=int, default=100, help="env steps in the scanned ceiling jit")
+    p.add_argument("--ceiling-repeats", type=int, default=3, help="timed calls of the ceiling jit")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results", help="folder of the JSON")
+    args = p.parse_args(argv)
+    for name in ("iterations", "ceiling_steps", "ceiling_repeats"):
+        if getattr(args, name) < 1:
+            p.error(f"--{name.replace('_', '-')} must be >= 1")
+    return args
+
+
+def main(argv: list[str] | None = None) -> dict:
+    args = parse_args(argv)
+    task_config(args, args.num_envs[0])  # fail on a bad --set before any compilation
+    device = jax.devices()[0]
+    commit, dirty = git_commit()
+    result = {
+        "card": card_name(device.device_kind),
+        "device_kind": device.device_kind,
+        "platform": device.platform,
+        "commit": commit,
+        "dirty": dirty,
+        "jax_version": jax.__version__,
+        "date": datetime.now(UTC).isoformat(timespec="seconds"),
+        "versions": {p: version(p) for p in ("jaxlib", "mujoco", "mujoco-mjx", "torch", "rsl-rl-lib")},
+        "argv": sys.argv if argv is None else argv,
+        "task": args.task,
+        "preset": args.preset,
+        "overrides": args.set,
+        "iterations": args.iterations,
+        "ceiling_steps": args.ceiling_steps,
+        "ceiling_repeats": args.ceiling_repeats,
+        "env": {k: os.environ.get(k) for k in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_FLAGS")},
+        "jax_compilation_cache_dir": jax.config.jax_compilation_cache_dir,
+        "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
+        "runs": [],
+    }
+    for num_envs in args.num_envs:
+        cfg = task_config(args, num_envs)
+        print(f"== {num_envs} envs on {device.device_kind}", flush=True)
+        row: dict = {"num_envs": num_envs, "ceiling_steps_per_s": None, "train_steps_per_s": None}
+        row.update(rsl_rl_steps_per_s=None, compile_s=None, peak_gpu_mem_gb=None)
+        env = build_env(cfg)
+        ceiling = partial(bench_ceiling, env, device, args.ceiling_steps, args.ceiling_repeats, args.seed)
+        guarded("ceiling", row, ceiling)
+        print(f"   ceiling {_fmt(row['ceiling_steps_per_s'])} steps/s", flush=True)
+        guarded("train", row, partial(bench_train, env, cfg, device, args.iterations, args.seed))
+        print(f"   train   {_fmt(row['train_steps_per_s'])} steps/s (compile {_fmt(row['compile_s'], 1)} s)")
+        if not args.skip_peer:
+            guarded("rsl_rl", row, partial(bench_peer, env, cfg, device, args.iterations, args.seed))
+            print(f"   rsl_rl  {_fmt(row['rsl_rl_steps_per_s'])} steps/s", flush=True)
+        result["runs"].append(row)
+        del env
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"{result['card']}-{commit}.json"
+    path.write_text(json.dumps(result, indent=1) + "\n")
+    print_table(result)
+    print(f"wrote {path}")
+    return result
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,86 @@
+"""The throughput benchmark's rsl_rl adapter: one adapter step equals the JAX env step, and the runner trains."""
+
+from __future__ import annotations
+
+import dataclasses
+import sys
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("rsl_rl")
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+
+from rsl_rl.runners import OnPolicyRunner  # noqa: E402
+from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
+from throughput import card_name  # noqa: E402
+
+from aerloco.config import apply_overrides  # noqa: E402
+from aerloco.tasks import build_env, make_task  # noqa: E402
+
+NUM_ENVS = 4
+
+
+@pytest.fixture(scope="module")
+def task():
+    cfg = apply_overrides(
+        make_task("go2-aer", "seed"),
+        [
+            "ppo.num_steps_per_env=2",
+            "ppo.num_mini_batches=2",
+            "ppo.num_learning_epochs=1",
+            "ppo.actor_hidden=[8]",
+            "ppo.critic_hidden=[8]",
+        ],
+    )
+    return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=NUM_ENVS))
+
+
+@pytest.fixture(scope="module")
+def env(task):
+    return build_env(task)
+
+
+def test_card_name():
+    assert card_name("NVIDIA H100 80GB HBM3") == "h100"
+    assert card_name("NVIDIA H200") == "h200"
+    assert card_name("cpu") == "cpu"
+
+
+def test_adapter_step_matches_env_step(env):
+    vec = JaxVecEnv(env, jax.random.PRNGKey(1))
+    assert (vec.num_envs, vec.num_actions, vec.max_episode_length) == (NUM_ENVS, 12, env.episode_length)
+    state = vec.state
+    first = vec.get_observations()
+    np.testing.assert_array_equal(first["policy"].numpy(), np.asarray(state.obs))
+    np.testing.assert_array_equal(first["critic"].numpy(), np.asarray(state.critic_obs))
+
+    actions = torch.linspace(-0.5, 0.5, NUM_ENVS * 12).reshape(NUM_ENVS, 12)
+    with torch.inference_mode():  # as OnPolicyRunner steps the env
+        obs, rewards, dones, extras = vec.step(actions)
+    ref = jax.jit(env.step)(state, jnp.asarray(actions.numpy()))
+    assert obs["policy"].shape == (NUM_ENVS, 48) and obs["critic"].shape == (NUM_ENVS, 56)
+    np.testing.assert_allclose(obs["policy"].numpy(), np.asarray(ref.obs), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(obs["critic"].numpy(), np.asarray(ref.critic_obs), rtol=1e-6, atol=1e-6)
+    np.testing.assert_allclose(rewards.numpy(), np.asarray(ref.reward), rtol=1e-6, atol=1e-6)
+    np.testing.assert_array_equal(dones.numpy(), np.asarray(ref.terminated | ref.time_out))
+    np.testing.assert_array_equal(extras["time_outs"].numpy(), np.asarray(ref.time_out))
+    np.testing.assert_array_equal(vec.episode_length_buf.numpy(), np.ones(NUM_ENVS))
+
+
+def test_runner_learns_on_adapter(env, task):
+    assert rsl_rl_mismatches(task.ppo) == []
+    vec = JaxVecEnv(env, jax.random.PRNGKey(2))
+    runner = OnPolicyRunner(vec, rsl_rl_train_cfg(task.ppo), log_dir=None, device=vec.device)
+    assert runner.logger.writer is None
+    before = [p.detach().clone() for p in runner.alg.actor.parameters()]
+    runner.learn(num_learning_iterations=1)
+    assert runner.logger.writer is None
+    after = list(runner.alg.actor.parameters())
+    assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
+    np.testing.assert_array_equal(vec.episode_length_buf.numpy(), np.full(NUM_ENVS, 2))
