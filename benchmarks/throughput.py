@@ -20,13 +20,17 @@ not preallocate here (`XLA_PYTHON_CLIENT_PREALLOCATE=false` unless already set) 
 memory for the peer; `rsl_rl_torch_peak_gpu_mem_gb` is `torch.cuda.max_memory_allocated` of the peer.
 Both are None on a CPU. A phase that fails (e.g. out of memory) is recorded as an error, and the run goes on.
 
-Output: `<out>/<card>-<commit>.json` (card from `device_kind`, e.g. "h100"; commit from
-`git rev-parse --short HEAD`, else "nogit") and a table on the console.
+Output: `<out>/<card>-<commit>.json` (card from `device_kind`, e.g. "h100"; commit from `--commit`, else
+`git rev-parse --short HEAD`, else "nogit"), rewritten after every env count, and a table on the console.
+Rows of an existing file of the same setup (card, jax version, task, preset, overrides, iterations,
+ceiling steps) for other env counts are kept, so the sizes can be measured in separate invocations.
 
-On one H100/H200 (MENAGERIE_ROOT set; rsl-rl-lib carried as wheels, see below):
+On one H100/H200 (aerloco importable, e.g. `PYTHONPATH=src`; MENAGERIE_ROOT set; rsl-rl-lib carried as
+wheels, see below; `--commit` where the copy of the tree has no .git):
 
-    python benchmarks/throughput.py                          # 4096,16384 envs, 10 iterations, all three
-    python benchmarks/throughput.py --num-envs 4096 --skip-peer
+    python benchmarks/throughput.py --commit SHA                 # 4096,16384 envs, 10 iterations, all three
+    python benchmarks/throughput.py --commit SHA --num-envs 4096 --out DIR     # or one size per invocation
+    python benchmarks/throughput.py --commit SHA --num-envs 16384 --out DIR    # (merged into the same file)
 
 The CPU check that every path works (2 cores, a few minutes; results to /tmp, not committed):
 
@@ -69,7 +73,7 @@ from typing import Any
 import jax
 import jax.numpy as jnp
 
-from aerloco.config import apply_overrides, to_dict
+from aerloco.config import ConfigError, apply_overrides, to_dict
 from aerloco.rl import ppo
 from aerloco.tasks import TaskConfig, build_env, make_task
 
@@ -271,31 +275,57 @@ def print_table(result: dict) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    table = Table(title=f"aerloco throughput on {result['device_kind']} ({result['commit']})")
-    for name in ("envs", "ceiling steps/s", "train steps/s", "rsl_rl steps/s", "train / rsl_rl"):
-        table.add_column(name, justify="right")
-    for name in ("rsl_rl collect / update s", "compile s", "peak JAX GB", "peak torch GB"):
+    console = Console()
+    if not console.is_terminal:  # a log file or pipe: do not squeeze the table into 80 columns
+        console = Console(width=160)
+    table = Table(title=f"aerloco throughput on {result['device_kind']} ({result['commit']}), env steps/s")
+    headers = ("envs", "ceiling", "train", "rsl_rl", "train/rsl_rl", "rsl_rl collect s", "rsl_rl update s")
+    for name in (*headers, "compile s", "peak JAX GB", "peak torch GB"):
         table.add_column(name, justify="right")
     for run in result["runs"]:
         train, peer = run.get("train_steps_per_s"), run.get("rsl_rl_steps_per_s")
-        split = "-"
-        if run.get("rsl_rl_collection_s") is not None:
-            split = f"{run['rsl_rl_collection_s']:.3f} / {run['rsl_rl_update_s']:.3f}"
         table.add_row(
             str(run["num_envs"]),
             _fmt(run.get("ceiling_steps_per_s")),
             _fmt(train),
             _fmt(peer),
             f"{train / peer:.2f}x" if train and peer else "-",
-            split,
+            _fmt(run.get("rsl_rl_collection_s"), 3),
+            _fmt(run.get("rsl_rl_update_s"), 3),
             _fmt(run.get("compile_s"), 1),
             _fmt(run.get("peak_gpu_mem_gb"), 2),
             _fmt(run.get("rsl_rl_torch_peak_gpu_mem_gb"), 2),
         )
-    Console().print(table)
+    console.print(table)
     for run in result["runs"]:
         for phase, err in run.get("errors", {}).items():
-            Console().print(f"[red]{run['num_envs']} envs, {phase} failed:[/red] {err}")
+            console.print(f"[red]{run['num_envs']} envs, {phase} failed:[/red] {err}")
+
+
+# Settings that must agree for the rows of an existing results file to be kept beside new ones.
+SAME_SETUP = ("device_kind", "jax_version", "task", "preset", "overrides", "iterations", "ceiling_steps")
+
+
+def earlier_runs(path: Path, result: dict, num_envs: list[int]) -> list[dict]:
+    """Rows of an existing `path` with the same setup and other env counts (so runs can be split over
+    several invocations); none if the file is absent, unreadable or of another setup."""
+    try:
+        old = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return []
+    if any(old.get(k) != result[k] for k in SAME_SETUP):
+        print(f"note: {path} holds another setup; it is replaced")
+        return []
+    return [run for run in old.get("runs", []) if run.get("num_envs") not in num_envs]
+
+
+def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:
+    merged = dict(result, runs=sorted(earlier + result["runs"], key=lambda run: run["num_envs"]))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(merged, indent=1) + "\n")
+    tmp.replace(path)
+    return merged
 
 
 # --------------------------------------------------------------------------------------------- main
@@ -316,6 +346,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--ceiling-steps", type=int, default=100, help="env steps in the scanned ceiling jit")
     p.add_argument("--ceiling-repeats", type=int, default=3, help="timed calls of the ceiling jit")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--commit", help="commit to name the results by (default: git rev-parse --short HEAD)")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results", help="folder of the JSON")
     args = p.parse_args(argv)
     for name in ("iterations", "ceiling_steps", "ceiling_repeats"):
@@ -326,9 +357,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
-    task_config(args, args.num_envs[0])  # fail on a bad --set before any compilation
+    try:
+        task_config(args, args.num_envs[0])  # fail on a bad --set before any compilation
+    except ConfigError as err:
+        raise SystemExit(f"error: {err}") from None
     device = jax.devices()[0]
     commit, dirty = git_commit()
+    if args.commit:  # e.g. on a machine whose copy of the tree has no .git
+        commit, dirty = args.commit, None if commit == "nogit" else dirty
     result = {
         "card": card_name(device.device_kind),
         "device_kind": device.device_kind,
@@ -350,11 +386,15 @@ def main(argv: list[str] | None = None) -> dict:
         "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
         "runs": [],
     }
+    path = args.out / f"{result['card']}-{commit}.json"
+    earlier = earlier_runs(path, result, args.num_envs)
+    merged = result
     for num_envs in args.num_envs:
         cfg = task_config(args, num_envs)
         print(f"== {num_envs} envs on {device.device_kind}", flush=True)
         row: dict = {"num_envs": num_envs, "ceiling_steps_per_s": None, "train_steps_per_s": None}
         row.update(rsl_rl_steps_per_s=None, compile_s=None, peak_gpu_mem_gb=None)
+        row["date"] = datetime.now(UTC).isoformat(timespec="seconds")
         env = build_env(cfg)
         ceiling = partial(bench_ceiling, env, device, args.ceiling_steps, args.ceiling_repeats, args.seed)
         guarded("ceiling", row, ceiling)
@@ -365,13 +405,11 @@ def main(argv: list[str] | None = None) -> dict:
             guarded("rsl_rl", row, partial(bench_peer, env, cfg, device, args.iterations, args.seed))
             print(f"   rsl_rl  {_fmt(row['rsl_rl_steps_per_s'])} steps/s", flush=True)
         result["runs"].append(row)
+        merged = write_result(path, result, earlier)  # after every size, so a cut-off run keeps the rest
         del env
-    args.out.mkdir(parents=True, exist_ok=True)
-    path = args.out / f"{result['card']}-{commit}.json"
-    path.write_text(json.dumps(result, indent=1) + "\n")
-    print_table(result)
+    print_table(merged)
     print(f"wrote {path}")
-    return result
+    return merged
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The throughput benchmark's rsl_rl adapter: one adapter step equals the JAX env step, and the runner trains."""
+"""The benchmark's rsl_rl adapter: one adapter step equals the JAX env step, and the runner trains."""
 
 from __future__ import annotations
 
@@ -17,11 +17,11 @@ pytest.importorskip("rsl_rl")
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from rsl_rl.runners import OnPolicyRunner  # noqa: E402
-from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
-from throughput import card_name  # noqa: E402
 
 from aerloco.config import apply_overrides  # noqa: E402
 from aerloco.tasks import build_env, make_task  # noqa: E402
+from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
+from throughput import card_name  # noqa: E402
 
 NUM_ENVS = 4
 
@@ -76,11 +76,17 @@ def test_adapter_step_matches_env_step(env):
 def test_runner_learns_on_adapter(env, task):
     assert rsl_rl_mismatches(task.ppo) == []
     vec = JaxVecEnv(env, jax.random.PRNGKey(2))
+    assert vec.compile() > 0  # the benchmark steps the ahead-of-time compiled step
     runner = OnPolicyRunner(vec, rsl_rl_train_cfg(task.ppo), log_dir=None, device=vec.device)
     assert runner.logger.writer is None
     before = [p.detach().clone() for p in runner.alg.actor.parameters()]
+    torch.manual_seed(0)
+    start = torch.randint(0, env.episode_length - 10, (NUM_ENVS,), dtype=torch.int32)
+    vec.episode_length_buf = start  # what learn(init_at_random_ep_len=True) does
     runner.learn(num_learning_iterations=1)
     assert runner.logger.writer is None
     after = list(runner.alg.actor.parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
-    np.testing.assert_array_equal(vec.episode_length_buf.numpy(), np.full(NUM_ENVS, 2))
+    # Two env steps from the set episode lengths (the short-episode envs could only have terminated).
+    steps = vec.episode_length_buf.numpy()
+    assert np.all((steps == start.numpy() + 2) | (steps <= 2)) and np.any(steps == start.numpy() + 2)
