@@ -93,9 +93,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(message)s")
-    for noisy in ("jax._src.xla_bridge", "absl"):
-        logging.getLogger(noisy).setLevel(logging.ERROR)
+    logging.basicConfig(level=logging.WARNING, format="%(message)s")
+    logging.getLogger("aerloco").setLevel(logging.INFO)
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command in ("play", "demo"):
