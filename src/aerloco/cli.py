@@ -21,8 +21,9 @@ USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoun
 def _user_errors() -> tuple[type[Exception], ...]:
     from aerloco.checkpoint import CheckpointError
     from aerloco.robots import RobotModelError
+    from aerloco.runner import TrainingDivergedError
 
-    return USER_ERRORS + (CheckpointError, RobotModelError)
+    return USER_ERRORS + (CheckpointError, RobotModelError, TrainingDivergedError)
 
 
 def _train_config(args: argparse.Namespace):

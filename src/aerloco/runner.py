@@ -42,6 +42,10 @@ log = logging.getLogger("aerloco")
 TRACKING_TERM = "track_lin_vel_xy_exp"
 
 
+class TrainingDivergedError(RuntimeError):
+    """The network parameters became non-finite; nothing after the last checkpoint is saved."""
+
+
 @dataclass
 class Curriculum:
     """Host-side bookkeeping of the tutorial's curriculum: tracking sums since the last check."""
@@ -278,6 +282,11 @@ def train(
                 "steps_per_s": steps_per_iteration / dt,
             }
             logger.log(row)
+            if not math.isfinite(row.get("action_std", 0.0)):
+                raise TrainingDivergedError(
+                    f"the policy became non-finite at iteration {it}; the last good checkpoint is kept in "
+                    f"{trainer.ckpt_dir} (lower ppo.learning_rate or check the env's nonfinite_resets)"
+                )
             trainer.save_best(row.get("mean_episode_return", math.nan))
             out_of_time = 0 < cfg.run.time_limit_s <= time.perf_counter() - start
             if it % cfg.run.save_interval == 0 or it == cfg.run.max_iterations or out_of_time:

@@ -185,7 +185,10 @@ class LocomotionEnv:
             return d, power
 
         data = data.replace(ctrl=target)
-        data, power = jax.lax.scan(substep, data, None, length=self.cfg.decimation)
+        # GPUs multiply float32 matrices in TF32 by default; the constraint solver then diverges for a few
+        # envs in thousands (seen on an H200 in the first iteration). Full float32 for the physics only.
+        with jax.default_matmul_precision("float32"):
+            data, power = jax.lax.scan(substep, data, None, length=self.cfg.decimation)
         return data, power.mean()
 
     def _step_one(self, data, memory: Memory, action, ranges):
@@ -194,7 +197,7 @@ class LocomotionEnv:
         m = self._model_for(memory)
         data = self._maybe_push(data, memory)
         data, power = self._physics(m, data, self._default_q + rb.spec.action_scale_rad * action)
-        finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
+        finite = _physics_ok(data)
         contact, first_contact, air_time, air_now = self._feet(data, memory)
         base_contact, undesired = self._body_contacts(data)
         inputs = self._reward_inputs(data, memory, action, contact, first_contact, air_time, undesired)
@@ -316,6 +319,15 @@ class LocomotionEnv:
 
     def _observe(self, data: mjx.Data, memory: Memory) -> tuple[jax.Array, jax.Array]:
         return observations.observe(self, data, memory)
+
+
+MAX_PLAUSIBLE_QVEL = 1e3  # rad/s or m/s: far beyond any motor; larger means the solver diverged
+
+
+def _physics_ok(data: mjx.Data) -> jax.Array:
+    """False for a non-finite or diverged state (huge but finite velocities poison the batch too)."""
+    finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
+    return finite & (jnp.abs(data.qvel) < MAX_PLAUSIBLE_QVEL).all()
 
 
 def _uniform(key: jax.Array, bounds: tuple[float, float]) -> jax.Array:
