@@ -90,6 +90,16 @@ def test_nonfinite_env_is_reset_and_counted(env, step):
     assert bool(jnp.isfinite(state.reward).all())
 
 
+def test_diverged_but_finite_env_is_reset_too(env, step):
+    # On a GPU in TF32 the solver once produced finite velocities of 1e8 m/s: as harmful as NaN.
+    state = env.reset(jax.random.PRNGKey(8))
+    qvel = state.data.qvel.at[1, 6].set(1e8)
+    state = step(state._replace(data=state.data.replace(qvel=qvel)), jnp.zeros((4, 12)))
+    assert state.metrics["nonfinite"].tolist() == [0.0, 1.0, 0.0, 0.0]
+    assert float(jnp.abs(state.data.qvel).max()) < 100.0
+    assert float(jnp.abs(state.metrics["mech_power_w"]).max()) < 1e4
+
+
 def test_same_seed_gives_identical_states(env, step):
     def roll(seed):
         s = env.reset(jax.random.PRNGKey(seed))
