@@ -4,9 +4,9 @@ import json
 
 import imageio.v2 as imageio
 import pytest
-from test_deploy_common import make_policy
 
 from aerloco.cli import main
+from test_deploy_common import make_policy
 
 
 @pytest.fixture(scope="module")
@@ -25,7 +25,9 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
     assert {"gait_diagram_0.5.png", "gait_diagram_1.png"} <= names
     results = json.loads((out / "results.json").read_text())
     assert [s["command_vx"] for s in results["speeds"]] == [0.5, 1.0]
-    assert results["meta"]["envs_per_speed"] == 2 and results["meta"]["mass_kg"] == pytest.approx(15.206, abs=1e-3)
+    assert results["meta"]["envs_per_speed"] == 2 and results["meta"]["mass_kg"] == pytest.approx(
+        15.206, abs=1e-3
+    )
     # 2 speeds x 1.5 s at 25 frames per second (every second control step)
     assert imageio.get_reader(out / "demo.mp4").count_frames() == 2 * 38
     html = (out / "report.html").read_text()
@@ -33,5 +35,16 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
 
 
 def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path):
-    argv = ["eval", str(policy_dir), "--speeds", "1.0", "--num-envs", "1", "--duration", "1", "--warmup", "0.5"]
+    argv = [
+        "eval",
+        str(policy_dir),
+        "--speeds",
+        "1.0",
+        "--num-envs",
+        "1",
+        "--duration",
+        "1",
+        "--warmup",
+        "0.5",
+    ]
     assert main([*argv, "--out", str(tmp_path / "e"), "--check-tracking", "0.15"]) == 1

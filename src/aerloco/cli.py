@@ -12,8 +12,8 @@ import time
 from pathlib import Path
 
 from aerloco import cli_eval
-from aerloco.deploy import cli as deploy_cli
 from aerloco.config import ConfigError, apply_overrides
+from aerloco.deploy import cli as deploy_cli
 
 USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoundError)
 

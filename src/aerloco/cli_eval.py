@@ -135,8 +135,10 @@ def _write_video(folder: Path, rollouts, path: Path, console) -> None:
         render_rollouts(build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True), rollouts, path)
         console.print(f"video: {path}")
     except Exception as err:  # no OpenGL here: the report is still complete without the video
-        console.print(f"[yellow]no video[/] ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
-                      "install an OpenGL backend (Debian: libosmesa6) or set MUJOCO_GL")
+        console.print(
+            f"[yellow]no video[/] ({type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''}); "
+            "install an OpenGL backend (Debian: libosmesa6) or set MUJOCO_GL"
+        )
 
 
 def _print_table(console, name: str, results, threshold: float | None) -> None:
@@ -207,7 +209,9 @@ def shipped_policy() -> Path:
         folder = root / "policies" / "go2-aer-seed"
         if (folder / "config.yaml").is_file():
             return folder
-    raise ConfigError("no shipped policy found (policies/go2-aer-seed); run from the repository or pass --policy")
+    raise ConfigError(
+        "no shipped policy found (policies/go2-aer-seed); run from the repository or pass --policy"
+    )
 
 
 def cmd_demo(args: argparse.Namespace) -> int:

@@ -31,7 +31,9 @@ def _overlay(frame: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(img)
 
 
-def render_rollouts(model, rollouts, path: Path, width: int = 640, height: int = 400, env_index: int = 0) -> Path:
+def render_rollouts(
+    model, rollouts, path: Path, width: int = 640, height: int = 400, env_index: int = 0
+) -> Path:
     """Writes one MP4 of env `env_index` of each rollout, one after another.
 
     Args: model: a `RobotModel` built with `keep_visuals=True`; rollouts: `SpeedRollout`s with `qpos`.
@@ -52,6 +54,7 @@ def render_rollouts(model, rollouts, path: Path, width: int = 640, height: int =
                 data.qpos[:] = r.qpos[env_index, t]
                 mujoco.mj_forward(m, data)
                 renderer.update_scene(data, camera)
-                text = f"command {r.command_vx:.2f} m/s   measured {r.base_vx[env_index, t]:.2f} m/s   t {t * r.dt_s:.1f} s"
+                measured = r.base_vx[env_index, t]
+                text = f"command {r.command_vx:.2f} m/s   measured {measured:.2f} m/s   t {t * r.dt_s:.1f} s"
                 writer.append_data(_overlay(renderer.render(), text))
     return path
