@@ -84,6 +84,8 @@ def test_metrics_keys_and_episode_bookkeeping(train_iteration) -> None:
         "mean_episode_length",
         "episode/tracking_error_sq",
         "episode/action_sq",
+        "rollout/tracking_error_sq",
+        "rollout/action_sq",
     }
     assert set(metrics) == expected
     assert all(np.shape(v) == () for v in metrics.values())

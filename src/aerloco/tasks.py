@@ -1,9 +1,10 @@
 """Task registry: a task name plus a preset gives a complete `TaskConfig` (robot, env, reward, PPO, run).
 
 Tasks:
-  go2-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
-  go2-velocity  presets `plain` (Isaac Lab's flat Go2 reward, no energy term) and `energy-<w>`: the same
-                plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g. `energy-2e-4`.
+  <robot>-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
+  <robot>-velocity  presets `plain` (Isaac Lab's flat Go2 reward, no energy term) and `energy-<w>`: the
+                    same plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g. `energy-2e-4`.
+Robots: go2 (the project's), go1 (the paper's walk-these-ways setting).
 """
 
 from __future__ import annotations
@@ -59,21 +60,25 @@ def _velocity_reward(preset: str) -> RewardConfig:
         if weight > 0:
             return presets.velocity(energy_weight_per_w=-weight)
     raise ValueError(
-        f"unknown preset {preset!r} for go2-velocity; allowed: plain, energy-<w> with w > 0 "
+        f"unknown preset {preset!r} for the velocity tasks; allowed: plain, energy-<w> with w > 0 "
         "(e.g. energy-2e-4)"
     )
 
 
 def _aer_reward(preset: str) -> RewardConfig:
     if preset not in presets.PRESETS:
-        raise ValueError(f"unknown preset {preset!r} for go2-aer; allowed: {sorted(presets.PRESETS)}")
+        raise ValueError(f"unknown preset {preset!r} for the aer tasks; allowed: {sorted(presets.PRESETS)}")
     return presets.PRESETS[preset]()
 
 
 # task -> (robot, default preset, allowed presets for messages, reward factory)
 TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str], RewardConfig]]] = {
-    "go2-aer": ("go2", "seed", tuple(presets.PRESETS), _aer_reward),
-    "go2-velocity": ("go2", "plain", VELOCITY_PRESETS, _velocity_reward),
+    f"{robot}-{kind}": (robot, default, allowed, reward)
+    for robot in ("go2", "go1")
+    for kind, default, allowed, reward in (
+        ("aer", "seed", tuple(presets.PRESETS), _aer_reward),
+        ("velocity", "plain", VELOCITY_PRESETS, _velocity_reward),
+    )
 }
 
 

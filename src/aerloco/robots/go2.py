@@ -17,7 +17,6 @@ GO2 = RobotSpec(
     kp_nm_per_rad=25.0,
     kd_nm_s_per_rad=0.5,
     action_scale_rad=0.25,
-    init_base_height_m=0.34,
     undesired_contact_bodies=(r"_hip$", r"_thigh$", r"_calf$"),
     head_min_x_m=0.2,  # the cylinder and sphere at x = 0.285 / 0.293 m are the head
 )

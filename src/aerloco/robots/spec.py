@@ -45,7 +45,6 @@ class RobotSpec:
     kp_nm_per_rad: float
     kd_nm_s_per_rad: float
     action_scale_rad: float  # joint target = default + scale * action
-    init_base_height_m: float
     joint_damping_nm_s_per_rad: float = 0.0  # passive, on top of kd
     joint_frictionloss_nm: float = 0.0
     # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
@@ -132,12 +131,14 @@ def _set_joints(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
 
 
 def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec) -> dict[str, float]:
-    """Replaces torque motors by PD servos; returns each actuator's torque limit (its old ctrlrange)."""
+    """Replaces the actuators by PD servos; returns each one's torque limit: its forcerange where the model
+    gives one (position actuators, e.g. Go1), else the ctrlrange of its torque motor (Go2)."""
     limits = {}
     for act in spec.actuators:
-        limit = float(np.max(np.abs(act.ctrlrange)))
+        source = act.forcerange if np.any(act.forcerange) else act.ctrlrange
+        limit = float(np.max(np.abs(source)))
         if limit <= 0:
-            raise RobotModelError(f"actuator {act.name!r} has no ctrlrange to take its torque limit from")
+            raise RobotModelError(f"actuator {act.name!r} has no force or control range for its torque limit")
         limits[act.name] = limit
         act.set_to_position(kp=robot.kp_nm_per_rad, kv=robot.kd_nm_s_per_rad)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
