@@ -5,7 +5,10 @@ import pytest
 from aerloco.cli import main
 
 CASES = [
-    (["train", "--task", "go2-fly"], "unknown task 'go2-fly'; allowed: ['go1-aer', 'go1-velocity', 'go2-aer', 'go2-velocity']"),
+    (
+        ["train", "--task", "go2-fly"],
+        "unknown task 'go2-fly'; allowed: ['go1-aer', 'go1-velocity', 'go2-aer', 'go2-velocity']",
+    ),
     (["train", "--preset", "fast"], "unknown preset 'fast' for the aer tasks; allowed: ['paper', 'seed']"),
     (["train", "--task", "go2-velocity", "--preset", "energy-x"], "allowed: plain, energy-<w>"),
     (["train", "--set", "ppo.learnin_rate=1e-3"], "unknown config key 'ppo.learnin_rate'; valid keys:"),

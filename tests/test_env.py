@@ -114,6 +114,9 @@ def test_same_seed_gives_identical_states(env, step):
 
 def test_reward_metrics_cover_every_term(env, step):
     state = step(env.reset(jax.random.PRNGKey(6)), jnp.zeros((4, 12)))
+    # First step of an episode with random yaw: no fake foot slip from the template's foot positions
+    # (standing still, the slip penalty is ~0: dt * 0.04 * sum |v_foot|^2 with |v_foot| < 0.3 m/s).
+    assert float(state.metrics["reward/feet_slip_l2"].min()) > -0.02 * 0.04 * 4 * 0.3**2
     for name in aer_seed().weights:
         assert f"reward/{name}" in state.metrics
     # The energy contribution is dt * 0.5 * R_en with R_en in (0, 1].

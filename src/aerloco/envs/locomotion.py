@@ -271,7 +271,8 @@ class LocomotionEnv:
             foot_contact=contact,
             foot_first_contact=first_contact,
             foot_air_time_s=air_time,
-            foot_vel_xy=(foot_pos - memory.foot_pos)[:, :2] / self.dt,
+            # The remembered positions of a fresh episode belong to the unrotated template pose.
+            foot_vel_xy=jnp.where(memory.step_count > 0, (foot_pos - memory.foot_pos)[:, :2] / self.dt, 0.0),
             undesired_contacts=undesired,
             step_count=memory.step_count,
             dt_s=self.dt,

@@ -6,4 +6,13 @@ from aerloco.robots.spec import PhysicsConfig, RobotModel, RobotModelError, Robo
 
 ROBOTS: dict[str, RobotSpec] = {"go2": GO2, "go1": GO1}
 
-__all__ = ["GO1", "GO2", "ROBOTS", "PhysicsConfig", "RobotModel", "RobotModelError", "RobotSpec", "build_model"]
+__all__ = [
+    "GO1",
+    "GO2",
+    "ROBOTS",
+    "PhysicsConfig",
+    "RobotModel",
+    "RobotModelError",
+    "RobotSpec",
+    "build_model",
+]
