@@ -239,21 +239,18 @@ def _truncate_metrics(path: Path, iteration: int) -> None:
 
 
 def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
-    """Scalar metrics of one iteration, with episode sums turned into means."""
+    """Scalar metrics of one iteration: `rollout/<k>` become per-step means `<k>`, the episode sums of
+    reward terms become per-episode means `reward/<term>`, and non-finite resets are counted."""
     m = {k: float(v) for k, v in raw.items()}
     episodes = m.get("num_episodes", 0.0)
-    out = {k: v for k, v in m.items() if not k.startswith("episode/")}
+    out = {k: v for k, v in m.items() if not k.startswith(("episode/", "rollout/"))}
     out["mean_episode_length_s"] = out.pop("mean_episode_length", math.nan) * cfg.env.control_dt_s
-    out = {k: v for k, v in out.items() if not k.startswith("rollout/")}
     for k, v in m.items():
         if k.startswith("rollout/") and not k.startswith("rollout/reward/"):
-            out[k.removeprefix("rollout/")] = v  # per-step means over the whole rollout
-        if not k.startswith("episode/"):
-            continue
-        name = k.removeprefix("episode/")
-        if name.startswith("reward/"):
-            out[name] = v / episodes if episodes else math.nan  # episode sum of dt * w * r
-        elif name == "nonfinite":
+            out[k.removeprefix("rollout/")] = v
+        elif k.startswith("episode/reward/"):
+            out[k.removeprefix("episode/")] = v / episodes if episodes else math.nan  # sum of dt * w * r
+        elif k == "episode/nonfinite":
             out["nonfinite_resets"] = v
     return out
 
