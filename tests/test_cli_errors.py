@@ -7,7 +7,8 @@ from aerloco.cli import main
 CASES = [
     (
         ["train", "--task", "go2-fly"],
-        "unknown task 'go2-fly'; allowed: ['go1-aer', 'go1-velocity', 'go2-aer', 'go2-velocity']",
+        "unknown task 'go2-fly'; allowed: ['anymal-c-aer', 'anymal-c-velocity', 'go1-aer', 'go1-velocity', "
+        "'go2-aer', 'go2-velocity']",
     ),
     (["train", "--preset", "fast"], "unknown preset 'fast' for the aer tasks; allowed: ['paper', 'seed']"),
     (["train", "--task", "go2-velocity", "--preset", "energy-x"], "allowed: plain, energy-<w>"),

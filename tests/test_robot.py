@@ -59,3 +59,16 @@ def test_missing_menagerie_names_the_variable(monkeypatch, tmp_path):
     with pytest.raises(RobotModelError) as err:
         build_model(GO2)
     assert "MENAGERIE_ROOT" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_anymal_feet_are_named_from_their_bodies():
+    from aerloco.robots import ANYMAL_C
+
+    robot = build_model(ANYMAL_C)
+    m = robot.mj_model
+    names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in robot.foot_geom_ids]
+    assert names == ["LF_FOOT", "RF_FOOT", "LH_FOOT", "RH_FOOT"]
+    bodies = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, m.geom_bodyid[g]) for g in robot.foot_geom_ids]
+    assert bodies == ["LF_SHANK", "RF_SHANK", "LH_SHANK", "RH_SHANK"]
+    np.testing.assert_allclose(robot.torque_limit_nm, 80.0)  # the position actuators' forcerange
+    assert robot.total_mass_kg == pytest.approx(44.965, abs=1e-3)

@@ -4,7 +4,8 @@ Tasks:
   <robot>-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
   <robot>-velocity  presets `plain` (Isaac Lab's flat Go2 reward, no energy term) and `energy-<w>`: the
                     same plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g. `energy-2e-4`.
-Robots: go2 (the project's), go1 (the paper's walk-these-ways setting).
+Robots: go2 (the project's), go1 (the paper's walk-these-ways setting), anymal-c (legged_gym's PD setting;
+about three times the Go2's mass: the energy scales are `reward.energy_sigma_lin` / `_ang`).
 """
 
 from __future__ import annotations
@@ -74,7 +75,7 @@ def _aer_reward(preset: str) -> RewardConfig:
 # task -> (robot, default preset, allowed presets for messages, reward factory)
 TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str], RewardConfig]]] = {
     f"{robot}-{kind}": (robot, default, allowed, reward)
-    for robot in ("go2", "go1")
+    for robot in ("go2", "go1", "anymal-c")
     for kind, default, allowed, reward in (
         ("aer", "seed", tuple(presets.PRESETS), _aer_reward),
         ("velocity", "plain", VELOCITY_PRESETS, _velocity_reward),

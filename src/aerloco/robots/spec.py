@@ -41,6 +41,8 @@ class RobotSpec:
     scene_entry: str = "scene"
     base_body: str
     foot_geoms: tuple[str, ...]  # policy foot order, e.g. FL, FR, RL, RR
+    # Bodies holding each unnamed foot sphere, in `foot_geoms` order; the sphere gets that name (ANYmal C).
+    foot_bodies: tuple[str, ...] = ()
     default_joint_pos_rad: dict[str, float]  # pattern -> standing angle
     kp_nm_per_rad: float
     kd_nm_s_per_rad: float
@@ -104,6 +106,7 @@ def build_model(
     """Builds the training (or, with `keep_visuals`, rendering) model of `robot`."""
     physics = physics or PhysicsConfig()
     spec = load_spec(robot)
+    _name_feet(spec, robot)
     _set_options(spec, physics)
     _set_joints(spec, robot)
     limits = _to_position_servos(spec, robot)
@@ -112,6 +115,15 @@ def build_model(
     floor = _feet_only_collisions(spec, robot, physics)
     mj_model = spec.compile()
     return _index(robot, mj_model, limits, floor)
+
+
+def _name_feet(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
+    for name, body_name in zip(robot.foot_geoms, robot.foot_bodies, strict=False):
+        body = spec.body(body_name)
+        spheres = [g for g in body.geoms if g.type == mujoco.mjtGeom.mjGEOM_SPHERE] if body else []
+        if len(spheres) != 1:
+            raise RobotModelError(f"body {body_name!r} of {robot.menagerie_name} has no single foot sphere")
+        spheres[0].name = name
 
 
 def _set_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
