@@ -49,17 +49,10 @@ from aerloco.deploy.manifest import (
     PolicyManifest,
     load_manifest,
 )
+from aerloco.envs.observations import POLICY_LAYOUT
 
 # The env's observation terms, in the order it concatenates them; sim2sim rebuilds exactly these.
-SUPPORTED_OBSERVATION = (
-    "base_lin_vel",
-    "base_ang_vel",
-    "projected_gravity",
-    "velocity_command",
-    "joint_pos_rel",
-    "joint_vel_rel",
-    "last_action",
-)
+SUPPORTED_OBSERVATION = tuple(name for name, _ in POLICY_LAYOUT)
 INIT_FOOT_CLEARANCE_M = 0.005  # the env's start: standing pose, feet 5 mm above the floor
 RESULTS_FILE = "results.json"
 
