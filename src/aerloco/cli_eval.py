@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -42,10 +43,18 @@ def _positive(name: str, value: float) -> None:
         raise ConfigError(f"{name} must be > 0, got {value}")
 
 
+class Evaluation(NamedTuple):
+    name: str
+    results: list  # [SpeedResult], one per speed
+    meta: dict
+    rollouts: list  # [SpeedRollout]
+    cfg: Any  # the policy's TaskConfig
+
+
 def evaluate_policy(
     folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float
 ):
-    """(policy name, [SpeedResult], meta) of one policy folder."""
+    """Rollouts and their results at each speed for one policy folder."""
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
@@ -69,7 +78,7 @@ def evaluate_policy(
         "duration_s": duration_s,
         "warmup_s": warmup_s,
     }
-    return name, results, meta, rollouts
+    return Evaluation(name, results, meta, rollouts, policy.cfg)
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
@@ -93,7 +102,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
     for folder in track(folders, description="evaluating", console=console):
-        name, results, meta, rollouts = evaluate_policy(
+        name, results, meta, rollouts, cfg = evaluate_policy(
             folder, speeds, args.num_envs, args.duration, args.warmup
         )
         by_policy[name] = results
@@ -106,7 +115,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             diagrams.append((png, f"Footfalls: {title}"))
         _print_table(console, name, results, args.check_tracking)
         if args.video and len(folders) == 1:
-            _write_video(folder, rollouts, Path(args.video), console)
+            _write_video(cfg, rollouts, Path(args.video), console)
     report = write_report(out, by_policy, title="aerloco evaluation", extra_figures=diagrams)
     console.print(f"report: {report}")
     if args.check_tracking is not None:
@@ -125,14 +134,18 @@ def cmd_eval(args: argparse.Namespace) -> int:
     return 0
 
 
-def _write_video(folder: Path, rollouts, path: Path, console) -> None:
-    from aerloco.analysis.video import render_rollouts
+def _visual_model(cfg):
+    """The robot model with its Menagerie meshes, for rendering."""
     from aerloco.robots import ROBOTS, build_model
-    from aerloco.runner import load_config
 
-    cfg = load_config(folder / "config.yaml")
+    return build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True)
+
+
+def _write_video(cfg, rollouts, path: Path, console) -> None:
+    from aerloco.analysis.video import render_rollouts
+
     try:
-        render_rollouts(build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True), rollouts, path)
+        render_rollouts(_visual_model(cfg), rollouts, path)
         console.print(f"video: {path}")
     except Exception as err:  # no OpenGL here: the report is still complete without the video
         console.print(
@@ -166,7 +179,6 @@ def cmd_play(args: argparse.Namespace) -> int:
     """Rolls the policy at each speed and writes a video (or replays it in a viewer window)."""
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
-    from aerloco.robots import ROBOTS, build_model
 
     speeds = parse_speeds(args.speeds if args.speeds else str(args.speed))
     _positive("--duration", args.duration)
@@ -174,7 +186,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         raise ConfigError(f"{args.policy} is not a run or policy folder (no config.yaml)")
     policy = load_policy(args.policy)
     rollouts, _ = rollout_speeds(policy, speeds, 1, args.duration)
-    model = build_model(ROBOTS[policy.cfg.robot], policy.cfg.env.physics, keep_visuals=True)
+    model = _visual_model(policy.cfg)
     if args.video:
         from aerloco.analysis.video import render_rollouts
 

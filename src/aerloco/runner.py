@@ -271,7 +271,8 @@ def train(
             it = trainer.iteration
             dt = time.perf_counter() - t0
             t0 = time.perf_counter()
-            row = summarize(raw, cfg) | trainer.step_curriculum({k: float(v) for k, v in raw.items()})
+            scalars = {k: float(v) for k, v in raw.items()}
+            row = summarize(scalars, cfg) | trainer.step_curriculum(scalars)
             row |= {
                 "iteration": it,
                 "env_steps": it * steps_per_iteration,
