@@ -85,3 +85,22 @@ def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
     m = build_model(GO2, physics).mj_model
     np.testing.assert_allclose(m.dof_damping[actuated], 2.0)
     np.testing.assert_allclose(m.dof_frictionloss[actuated], 0.2)
+
+
+def test_a_robot_folder_without_image_or_mesh_files_builds(tmp_path, monkeypatch):
+    """ANYmal C's materials name PNG textures; the training model drops them, so XML files suffice."""
+    import os
+    import shutil
+
+    from aerloco.robots import ANYMAL_C
+
+    src = os.path.join(os.environ["MENAGERIE_ROOT"], "anybotics_anymal_c")
+    dst = tmp_path / "anybotics_anymal_c"
+    dst.mkdir()
+    for name in os.listdir(src):
+        if name.endswith(".xml") or name == "LICENSE":
+            shutil.copy(os.path.join(src, name), dst)
+    monkeypatch.setenv("MENAGERIE_ROOT", str(tmp_path))
+    model = build_model(ANYMAL_C)
+    assert model.mj_model.nmesh == 0
+    assert model.total_mass_kg == pytest.approx(44.97, abs=0.01)  # Menagerie's anymal_c.xml body masses

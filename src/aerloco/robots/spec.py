@@ -114,7 +114,7 @@ def build_model(
     _set_joints(spec, *passive_joint_terms(robot, physics))
     limits = _to_position_servos(spec, robot)
     if not keep_visuals:
-        _drop_visual_meshes(spec)
+        _drop_visual_assets(spec)
     floor = _feet_only_collisions(spec, robot, physics)
     mj_model = spec.compile()
     return _index(robot, mj_model, limits, floor)
@@ -172,12 +172,19 @@ def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec) -> dict[str, floa
     return limits
 
 
-def _drop_visual_meshes(spec: mujoco.MjSpec) -> None:
+def _drop_visual_assets(spec: mujoco.MjSpec) -> None:
+    """Mesh geoms, meshes and image textures: physics needs none of them, and without them a robot
+    folder of XML files alone compiles (ANYmal C's materials name PNG textures)."""
     for geom in list(spec.geoms):
         if geom.type == mujoco.mjtGeom.mjGEOM_MESH:
             spec.delete(geom)
     for mesh in list(spec.meshes):
         spec.delete(mesh)
+    for texture in list(spec.textures):
+        if texture.file:
+            spec.delete(texture)
+    for material in spec.materials:
+        material.textures = [""] * len(material.textures)
 
 
 def _feet_only_collisions(spec: mujoco.MjSpec, robot: RobotSpec, physics: PhysicsConfig) -> str:
