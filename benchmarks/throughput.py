@@ -3,8 +3,10 @@
 For each `--num-envs` (run in ascending order, all in this one process, on `jax.devices()[0]`):
 
 1. ceiling: the jitted env step alone with zero actions (physics + observations + rewards), a
-   `jax.lax.scan` of `--ceiling-steps` steps inside one jit; env steps/s over `--ceiling-repeats` calls
-   after a warm-up call, compile excluded.
+   `jax.lax.scan` of `--ceiling-steps` steps inside one jit from a fresh reset; env steps/s over
+   `--ceiling-repeats` calls after a warm-up call, compile excluded. `ceiling_noise_steps_per_s`: the
+   same with N(0, init_noise_std^2) actions, what the train phase's untrained policy sends: a moving
+   robot costs the constraint solver more iterations than a standing one.
 2. train: `aerloco.rl.ppo.make_train_iteration` (rollout of `ppo.num_steps_per_env` steps + GAE + PPO
    update), compiled ahead of time (`compile_s`), one untimed warm-up iteration, then `--iterations` timed
    ones, each read back to the host as the `aerloco train` loop does; env steps/s =
@@ -64,6 +66,7 @@ import json
 import re
 import subprocess
 import sys
+import tarfile
 import time
 import traceback
 from collections.abc import Callable
@@ -152,29 +155,42 @@ def guarded(name: str, row: dict, fn: Callable[[], dict]) -> None:
 # --------------------------------------------------------------------------------------------- phases
 
 
-def bench_ceiling(env: Any, device: jax.Device, steps: int, repeats: int, seed: int) -> dict:
-    """Env steps/s of `steps` zero-action steps scanned inside one jit."""
-    zeros = jnp.zeros((env.num_envs, env.action_size), jnp.float32, device=device)
+def bench_ceiling(
+    env: Any, device: jax.Device, steps: int, repeats: int, seed: int, action_std: float = 0.0
+) -> dict:
+    """Env steps/s of `steps` env steps scanned inside one jit, each from a fresh reset.
 
-    def run(state: Any) -> Any:
-        return jax.lax.scan(lambda s, _: (env.step(s, zeros), None), state, None, length=steps)[0]
+    `action_std` 0 gives the issue's ceiling (zero actions: the robot stands); > 0 feeds N(0, std^2)
+    actions, what an untrained policy's rollout sends, to price the physics of a moving robot
+    (`ceiling_noise_*` keys).
+    """
 
-    state = ppo.unalias(jax.device_put(jax.jit(env.reset)(jax.random.PRNGKey(seed)), device))
+    def run(state: Any, key: jax.Array) -> Any:
+        def one(s: Any, k: jax.Array) -> tuple[Any, None]:
+            action = action_std * jax.random.normal(k, (env.num_envs, env.action_size), jnp.float32)
+            return env.step(s, action), None
+
+        return jax.lax.scan(one, state, jax.random.split(key, steps))[0]
+
+    fresh = jax.jit(env.reset)
+    key = jax.random.PRNGKey(seed)
+    state = ppo.unalias(jax.device_put(fresh(key), device))
     start = time.perf_counter()
-    compiled = jax.jit(run, donate_argnums=0).lower(state).compile()
+    compiled = jax.jit(run, donate_argnums=0).lower(state, key).compile()
     compile_s = time.perf_counter() - start
-    state = jax.block_until_ready(compiled(state))  # warm-up
     times = []
-    for _ in range(repeats):
+    for r in range(repeats + 1):  # the first call warms up
+        state = jax.block_until_ready(ppo.unalias(jax.device_put(fresh(key), device)))
         start = time.perf_counter()
-        state = jax.block_until_ready(compiled(state))
+        state = jax.block_until_ready(compiled(state, jax.random.fold_in(key, r)))
         times.append(time.perf_counter() - start)
     del state
+    prefix = "ceiling_noise" if action_std > 0 else "ceiling"
     return {
-        "ceiling_steps_per_s": env.num_envs * steps * repeats / sum(times),
-        "ceiling_compile_s": compile_s,
-        "ceiling_call_s": times,
-        "jax_peak_gpu_mem_gb_after_ceiling": jax_peak_gb(device),
+        f"{prefix}_steps_per_s": env.num_envs * steps * repeats / sum(times[1:]),
+        f"{prefix}_compile_s": compile_s,
+        f"{prefix}_call_s": times[1:],
+        f"jax_peak_gpu_mem_gb_after_{prefix}": jax_peak_gb(device),
     }
 
 
@@ -250,7 +266,11 @@ def profile_train(env: Any, cfg: TaskConfig, device: jax.Device, out: Path, seed
         for _ in range(3):
             state, metrics = iterate(state)
             jax.device_get(metrics)
-    return {"profile_dir": out.name}
+    # One file: the trace's folder tree is deeper than some copy tools carry.
+    packed = out.with_name(out.name + ".tar.gz")
+    with tarfile.open(packed, "w:gz") as tar:
+        tar.add(out, arcname=out.name)
+    return {"profile_dir": out.name, "profile_archive": packed.name}
 
 
 def bench_peer(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, seed: int) -> dict:
@@ -329,7 +349,7 @@ def print_table(result: dict) -> None:
     if not console.is_terminal:  # a log file or pipe: do not squeeze the table into 80 columns
         console = Console(width=160)
     table = Table(title=f"aerloco throughput on {result['device_kind']} ({result['commit']}), env steps/s")
-    headers = ("envs", "ceiling", "train", "collect s", "update s", "rsl_rl", "train/rsl_rl")
+    headers = ("envs", "ceiling", "ceiling noise", "train", "collect s", "update s", "rsl_rl", "train/rsl_rl")
     headers += ("rsl_rl collect s", "rsl_rl update s")
     for name in (*headers, "compile s", "peak JAX GB", "peak torch GB"):
         table.add_column(name, justify="right")
@@ -338,6 +358,7 @@ def print_table(result: dict) -> None:
         table.add_row(
             str(run["num_envs"]),
             _fmt(run.get("ceiling_steps_per_s")),
+            _fmt(run.get("ceiling_noise_steps_per_s")),
             _fmt(train),
             _fmt(run.get("collect_s"), 3),
             _fmt(run.get("update_s"), 3),
@@ -454,7 +475,12 @@ def main(argv: list[str] | None = None) -> dict:
         env = build_env(cfg)
         ceiling = partial(bench_ceiling, env, device, args.ceiling_steps, args.ceiling_repeats, args.seed)
         guarded("ceiling", row, ceiling)
-        print(f"   ceiling {_fmt(row['ceiling_steps_per_s'])} steps/s", flush=True)
+        guarded("ceiling_noise", row, partial(ceiling, action_std=cfg.ppo.init_noise_std))
+        print(
+            f"   ceiling {_fmt(row['ceiling_steps_per_s'])} steps/s "
+            f"(N(0, {cfg.ppo.init_noise_std:g}) actions: {_fmt(row.get('ceiling_noise_steps_per_s'))})",
+            flush=True,
+        )
         guarded("train", row, partial(bench_train, env, cfg, device, args.iterations, args.seed))
         print(f"   train   {_fmt(row['train_steps_per_s'])} steps/s (compile {_fmt(row['compile_s'], 1)} s)")
         guarded("split", row, partial(bench_split, env, cfg, device, args.iterations, args.seed))

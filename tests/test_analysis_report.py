@@ -86,6 +86,15 @@ def test_speed_result_drops_fallen_envs_and_warmup() -> None:
     # Frames 40..199 of env 0 alone are 8 whole strides: duty exactly 0.6. Keeping the warm-up would
     # give (0.6 * 160 + 40) / 200 = 0.68; pooling the fallen all-stance env would give 0.8.
     assert r.gait.mean_duty == pytest.approx(0.6, abs=1e-12)
+    assert math.isnan(r.energy_reward_mean)  # not given
+    # R_en per step: 0.1 in the warm-up, 0.5 after it in env 0, 0.9 in the fallen env 1: only 0.5 counts.
+    r_en = np.full((2, T_FRAMES), 0.9)
+    r_en[0] = 0.5
+    r_en[0, :40] = 0.1
+    with_r_en = speed_result_from_rollout(
+        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8, energy_reward=r_en
+    )
+    assert with_r_en.energy_reward_mean == pytest.approx(0.5, abs=1e-12)
     with pytest.raises(ValueError, match="warmup_s"):
         speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
 

@@ -21,7 +21,7 @@ from rsl_rl.runners import OnPolicyRunner  # noqa: E402
 from aerloco.config import apply_overrides  # noqa: E402
 from aerloco.tasks import build_env, make_task  # noqa: E402
 from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
-from throughput import card_name  # noqa: E402
+from throughput import bench_ceiling, card_name, profile_train  # noqa: E402
 
 NUM_ENVS = 4
 
@@ -90,3 +90,20 @@ def test_runner_learns_on_adapter(env, task):
     # Two env steps from the set episode lengths (the short-episode envs could only have terminated).
     steps = vec.episode_length_buf.numpy()
     assert np.all((steps == start.numpy() + 2) | (steps <= 2)) and np.any(steps == start.numpy() + 2)
+
+
+def test_ceiling_prices_standing_and_moving_apart(env):
+    device = jax.devices()[0]
+    still = bench_ceiling(env, device, steps=2, repeats=1, seed=0)
+    moving = bench_ceiling(env, device, steps=2, repeats=1, seed=0, action_std=1.0)
+    assert still["ceiling_steps_per_s"] > 0 and len(still["ceiling_call_s"]) == 1
+    assert moving["ceiling_noise_steps_per_s"] > 0 and "ceiling_steps_per_s" not in moving
+
+
+def test_profile_comes_as_one_archive(env, task, tmp_path):
+    import tarfile
+
+    row = profile_train(env, task, jax.devices()[0], tmp_path / "cpu-4", seed=0)
+    archive = tmp_path / row["profile_archive"]
+    with tarfile.open(archive) as tar:
+        assert any(name.endswith(".xplane.pb") for name in tar.getnames())

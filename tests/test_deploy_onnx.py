@@ -173,5 +173,22 @@ def test_records_name_no_machine_paths():
 
     assert source_label(Path("/x/y/run7/checkpoints/ckpt_000786.npz")) == "run7/checkpoints/ckpt_000786.npz"
     assert source_label(Path("/x/policies/go2-aer-seed/policy.npz")) == "go2-aer-seed/policy.npz"
+    from aerloco.cli_eval import _portable_path
+
+    assert _portable_path(Path("/x/y/go2-77m/policy.npz")) == "go2-77m/policy.npz"
+    assert _portable_path(Path.cwd() / "policies" / "p" / "policy.npz") == "policies/p/policy.npz"
     argv = ["/x/y/cli.py", "train", "--logdir", "/x/runs", "--set", "run.seed=1"]
     assert portable_argv(argv) == ["cli.py", "train", "--logdir", "runs", "--set", "run.seed=1"]
+
+
+def test_a_long_training_record_is_thinned_to_every_kth_row_and_the_last():
+    from aerloco.deploy.cli import thin_rows
+
+    rows = [{"iteration": i} for i in range(1, 1770)]  # 1769 rows, as a 1769-iteration run logs
+    kept = thin_rows(rows, 250)
+    # k = ceil(1769 / 250) = 8: iterations 1, 9, ..., 1761 (221 rows), then the last, 1769.
+    assert [r["iteration"] for r in kept[:3]] == [1, 9, 17]
+    assert len(kept) == 222 and kept[-1]["iteration"] == 1769
+    assert thin_rows(rows[:2], 250) == rows[:2]
+    exact = [{"iteration": i} for i in range(1, 501)]  # k = 2: 1, 3, ..., 499 (250 rows) + 500 -> 250
+    assert len(thin_rows(exact, 250)) == 250 and thin_rows(exact, 250)[-1]["iteration"] == 500

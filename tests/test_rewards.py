@@ -100,6 +100,16 @@ def test_energy_reward_clips_slow_speeds():
     np.testing.assert_allclose(custom, np.exp(-200.0 / 2.0))
 
 
+def test_energy_reward_of_power_is_the_same_term():
+    from aerloco.rewards.terms import energy_reward_of_power
+
+    # 200 W at v_x 1 m/s, w_z 0.5 rad/s: scale = 1000*1 + 500*0.5 = 1250.
+    np.testing.assert_allclose(energy_reward_of_power(200.0, 1.0, -0.5), np.exp(-200.0 / 1250.0))
+    vel, tau = np.array([[1.0, 1.0]]), np.array([[100.0, 100.0]])
+    same = energy_reward(vel, tau, np.array([1.0]), np.array([-0.5]))
+    np.testing.assert_allclose(energy_reward_of_power(np.array([200.0]), 1.0, -0.5), same)
+
+
 def test_aer_combine():
     np.testing.assert_allclose(aer_combine(np.array([2.0]), np.array([-0.1]), 0.2), 2.0 * np.exp(-0.5))
     assert float(aer_combine(jnp.array(3.0), jnp.array(0.0), 0.2)) == 3.0

@@ -10,7 +10,25 @@ import pytest
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
 
-@pytest.mark.parametrize("name", ["go2-aer-seed", "go2-velocity"])
+# Tracking error at 1 m/s measured when shipped (`aerloco eval`, 32 envs x 20 s, results/<robot>/).
+MEASURED_ERROR_AT_1_MPS = {
+    "go2-aer-seed": 0.012,
+    "go2-aer-paper": 0.030,
+    "go2-velocity": 0.028,
+    "go2-velocity-energy-1e-3": 0.028,
+    "go2-velocity-energy-5e-3": 0.036,
+    "go1-aer": 0.016,
+    "go1-velocity": 0.046,
+    "anymal-c-aer": 0.041,
+}
+SHIPPED = sorted(p.name for p in POLICIES.iterdir() if (p / "policy.npz").is_file())
+
+
+def test_every_shipped_policy_has_a_measured_error():
+    assert SHIPPED == sorted(MEASURED_ERROR_AT_1_MPS)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_policy_walks_at_one_metre_per_second(name):
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
@@ -21,11 +39,11 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
     result = speed_result_from_rollout(
         r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s=2.0
     )
-    # Measured when shipped (32 envs x 20 s): 0.023 m/s (AER) and 0.028 m/s (velocity) at 1 m/s.
-    assert result.survival == 1.0 and result.tracking_error < 0.15, result
+    # 2 envs x 2 s here against 32 x 16 s when measured: a wide margin, yet a policy that stands fails.
+    assert result.survival == 1.0 and result.tracking_error < 0.15, (result, MEASURED_ERROR_AT_1_MPS[name])
 
 
-@pytest.mark.parametrize("name", ["go2-aer-seed", "go2-velocity"])
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_onnx_matches_the_shipped_weights(name):
     from aerloco.deploy.onnx_export import onnx_session
     from aerloco.policy import load_policy

@@ -34,3 +34,14 @@ def test_overrides_reach_nested_fields_and_keep_types():
         cfg.reward.weights["energy_adaptive"], float
     )
     assert "env.physics.solver_iterations" in valid_keys(cfg)
+
+
+def test_each_robot_gets_its_own_isaac_lab_velocity_weights():
+    go2, go1 = make_task("go2-velocity").reward.weights, make_task("go1-velocity").reward.weights
+    anymal = make_task("anymal-c-velocity", "energy-1e-3").reward.weights
+    assert go1 == go2 and go2["joint_torques_l2"] == -2e-4 and go2["track_lin_vel_xy_exp"] == 1.5
+    # Isaac Lab's base velocity rewards with AnymalCFlatEnvCfg's overrides: torques -2.5e-5, air time
+    # 0.5, orientation -5; tracking 1.0 / 0.5.
+    assert anymal["joint_torques_l2"] == -2.5e-5 and anymal["feet_air_time_sum"] == 0.5
+    assert anymal["flat_orientation_l2"] == -5.0 and anymal["track_lin_vel_xy_exp"] == 1.0
+    assert anymal["mech_power_l1"] == -1e-3 and "mech_power_l1" not in go2

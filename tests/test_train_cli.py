@@ -114,6 +114,12 @@ def test_sigkill_between_checkpoints_then_resume(tmp_path):
     )
     assert [x["iteration"] for x in rows(run)] == list(range(1, limit + 1))
     assert not [p for p in (run / "checkpoints").iterdir() if p.name.endswith(".tmp")]
+    # run.json keeps the first command line; the Trainer above and the CLI each add a resume entry.
+    info = json.loads((run / "run.json").read_text())
+    assert "--resume" not in info["argv"] and len(info["resumes"]) == 2
+    assert (
+        info["resumes"][-1]["from_iteration"] == saved_iteration and "--resume" in info["resumes"][-1]["argv"]
+    )
 
 
 def test_run_info_commit_can_be_named(monkeypatch):

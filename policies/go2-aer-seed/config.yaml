@@ -11,6 +11,8 @@ env:
     line_search_iterations: 6
     foot_condim: 3
     cone: pyramidal
+    joint_damping_nm_s_per_rad: null
+    joint_frictionloss_nm: null
   commands:
     resample_time_s: 10.0
     lin_vel_x_mps:

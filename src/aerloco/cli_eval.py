@@ -51,6 +51,16 @@ class Evaluation(NamedTuple):
     cfg: Any  # the policy's TaskConfig
 
 
+def _portable_path(path: Path) -> str:
+    """Relative to the working folder when inside it, else the folder-and-file label: no machine paths."""
+    from aerloco.deploy.manifest import source_label
+
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return source_label(path)
+
+
 def evaluate_policy(
     folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float
 ):
@@ -63,13 +73,21 @@ def evaluate_policy(
     rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s)
     results = [
         speed_result_from_rollout(
-            r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s
+            r.contacts,
+            r.base_vx,
+            r.mech_power_w,
+            mass,
+            r.command_vx,
+            r.fell,
+            r.dt_s,
+            warmup_s,
+            energy_reward=r.energy_reward,
         )
         for r in rollouts
     ]
     name = folder.name
     meta = {
-        "source": str(policy.source),
+        "source": _portable_path(policy.source),
         "iteration": policy.iteration,
         "task": policy.cfg.task,
         "preset": policy.cfg.preset,

@@ -165,6 +165,7 @@ class Trainer:
         self.provenance = {"card": info["card"], "commit": info["commit"]}
         if resume:
             state = self._resume(state)
+            self._record_resume(info, int(state.iteration))
         else:
             run_dir.mkdir(parents=True, exist_ok=True)
             self.ckpt_dir.mkdir(exist_ok=True)
@@ -189,6 +190,14 @@ class Trainer:
         state = state._replace(env_state=self.env.reset(env_key))
         _truncate_metrics(self.run_dir / "metrics.jsonl", int(saved["iteration"]))
         return _restore(state, saved)
+
+    def _record_resume(self, info: dict, iteration: int) -> None:
+        """run.json keeps the first chunk's record; each resume adds who continued it, where and from when."""
+        path = self.run_dir / "run.json"
+        record = json.loads(path.read_text()) if path.is_file() else {}
+        entry = {k: info[k] for k in ("argv", "commit", "card", "started")}
+        record.setdefault("resumes", []).append({"from_iteration": iteration} | entry)
+        checkpoint.atomic_write_bytes(path, json.dumps(record, indent=1).encode())
 
     @property
     def iteration(self) -> int:

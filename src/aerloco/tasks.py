@@ -2,8 +2,9 @@
 
 Tasks:
   <robot>-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
-  <robot>-velocity  presets `plain` (Isaac Lab's flat Go2 reward, no energy term) and `energy-<w>`: the
-                    same plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g. `energy-2e-4`.
+  <robot>-velocity  presets `plain` (the robot's Isaac Lab flat velocity reward, no energy term) and
+                    `energy-<w>`: the same plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g.
+                    `energy-2e-4`.
 Robots: go2 (the project's), go1 (the paper's walk-these-ways setting), anymal-c (legged_gym's PD setting;
 about three times the Go2's mass: the energy scales are `reward.energy_sigma_lin` / `_ang`).
 """
@@ -50,30 +51,39 @@ class TaskConfig:
 VELOCITY_PRESETS = ("plain", "energy-<w>")
 
 
-def _velocity_reward(preset: str) -> RewardConfig:
+# The velocity baseline each robot's Isaac Lab flat task uses (Go1's is the Go2's).
+VELOCITY_REWARDS: dict[str, Callable[[float], RewardConfig]] = {
+    "go2": presets.velocity,
+    "go1": presets.velocity,
+    "anymal-c": presets.velocity_anymal_c,
+}
+
+
+def _velocity_reward(preset: str, robot: str) -> RewardConfig:
+    base = VELOCITY_REWARDS[robot]
     if preset == "plain":
-        return presets.velocity()
+        return base(0.0)
     if preset.startswith("energy-"):
         try:
             weight = float(preset.removeprefix("energy-"))
         except ValueError:
             weight = 0.0
         if weight > 0:
-            return presets.velocity(energy_weight_per_w=-weight)
+            return base(-weight)
     raise ValueError(
         f"unknown preset {preset!r} for the velocity tasks; allowed: plain, energy-<w> with w > 0 "
         "(e.g. energy-2e-4)"
     )
 
 
-def _aer_reward(preset: str) -> RewardConfig:
+def _aer_reward(preset: str, robot: str) -> RewardConfig:
     if preset not in presets.PRESETS:
         raise ValueError(f"unknown preset {preset!r} for the aer tasks; allowed: {sorted(presets.PRESETS)}")
     return presets.PRESETS[preset]()
 
 
-# task -> (robot, default preset, allowed presets for messages, reward factory)
-TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str], RewardConfig]]] = {
+# task -> (robot, default preset, allowed presets for messages, reward factory of (preset, robot))
+TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str, str], RewardConfig]]] = {
     f"{robot}-{kind}": (robot, default, allowed, reward)
     for robot in ("go2", "go1", "anymal-c")
     for kind, default, allowed, reward in (
@@ -89,7 +99,7 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
         raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
     robot, default, _, reward = TASKS[task]
     preset = preset or default
-    return TaskConfig(task=task, preset=preset, robot=robot, reward=reward(preset))
+    return TaskConfig(task=task, preset=preset, robot=robot, reward=reward(preset, robot))
 
 
 def build_env(cfg: TaskConfig):

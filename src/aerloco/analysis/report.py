@@ -45,6 +45,8 @@ class SpeedResult:
         mean_power_w: mean mechanical power, W.
         cot: cost of transport (dimensionless; ``nan`` when not travelling).
         gait: gait statistics of the same rollouts.
+        energy_reward_mean: mean AER energy term R_en in (0, 1] with the task's scales (``nan`` when
+            not recorded), to check that the scales suit the robot's power.
     """
 
     command_vx: float
@@ -54,6 +56,7 @@ class SpeedResult:
     mean_power_w: float
     cot: float
     gait: GaitStats
+    energy_reward_mean: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -64,6 +67,7 @@ class SpeedResult:
             "survival": self.survival,
             "mean_power_w": self.mean_power_w,
             "cot": self.cot,
+            "energy_reward_mean": self.energy_reward_mean,
             "gait": self.gait.to_dict(),
         }
 
@@ -72,6 +76,8 @@ class SpeedResult:
         """Inverse of :meth:`to_dict`; ``None`` reads back as ``nan``."""
         scalars = ("command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot")
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
+        r_en = data.get("energy_reward_mean")  # absent from results written before it was recorded
+        values["energy_reward_mean"] = math.nan if r_en is None else float(r_en)
         return cls(**values, gait=GaitStats.from_dict(dict(data["gait"])))
 
 
@@ -94,6 +100,7 @@ def speed_result_from_rollout(
     dt: float,
     warmup_s: float = 0.0,
     g: float = G_MPS2,
+    energy_reward: ArrayLike | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -109,6 +116,7 @@ def speed_result_from_rollout(
         warmup_s: leading seconds dropped from every signal: the acceleration from standstill is not
             the steady gait under study.
         g: gravitational acceleration in m/s^2.
+        energy_reward: R_en per step, ``[T]`` or ``[E, T]``; averaged like the power.
 
     Returns:
         :class:`SpeedResult`.
@@ -123,6 +131,9 @@ def speed_result_from_rollout(
         raise ValueError(f"warmup_s={warmup_s} drops all {vel_e.shape[1]} steps")
     summary = summarise_speed_run(vel_e[:, skip:], power_e[:, skip:], mass_kg, command_vx, fell, g=g)
     keep = surviving_envs(fell, contacts_e.shape[0])
+    r_en = math.nan
+    if energy_reward is not None:
+        r_en = float(np.mean(as_env_major(energy_reward, 0, "energy_reward", dtype=float)[keep, skip:]))
     return SpeedResult(
         command_vx=summary.command_vx,
         measured_vx=summary.measured_vx,
@@ -131,6 +142,7 @@ def speed_result_from_rollout(
         mean_power_w=summary.mean_power_w,
         cot=summary.cot,
         gait=gait_stats(contacts_e[keep, skip:], dt),
+        energy_reward_mean=r_en,
     )
 
 

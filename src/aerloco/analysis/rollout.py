@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aerloco.envs.config import EnvConfig, NoiseConfig
+from aerloco.rewards.terms import energy_reward_of_power
 from aerloco.tasks import TaskConfig, build_env
 
 
@@ -29,6 +30,7 @@ class SpeedRollout:
     fell: np.ndarray  # [E] bool
     dt_s: float
     qpos: np.ndarray | None = None  # [E, T, nq] for rendering
+    energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, task's sigmas
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -65,7 +67,11 @@ def rollout_speeds(
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     run = jax.jit(lambda key: _run(env, policy, command, steps, key))
-    contacts, vx, power, qpos, fell = jax.device_get(run(jax.random.PRNGKey(seed)))
+    contacts, vx, power, qpos, fell, wz = jax.device_get(run(jax.random.PRNGKey(seed)))
+    r = cfg.reward
+    r_en = energy_reward_of_power(
+        power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
+    )
     out = []
     for i, v in enumerate(speeds):
         sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
@@ -78,6 +84,7 @@ def rollout_speeds(
                 fell=fell[sl],
                 dt_s=env.dt,
                 qpos=np.swapaxes(qpos[:, sl], 0, 1),
+                energy_reward=np.swapaxes(r_en[:, sl], 0, 1),
             )
         )
     return out, env.robot.total_mass_kg
@@ -98,11 +105,12 @@ def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
             state.metrics["base_vx"],
             state.metrics["mech_power_w"],
             state.data.qpos,
+            state.obs[:, 5],  # measured body yaw rate (eval observations carry no noise)
         )
         # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
     carry = (state, jnp.zeros(env.num_envs, bool))
-    (state, fell), (contacts, vx, power, qpos) = jax.lax.scan(body, carry, None, steps)
-    return contacts, vx, power, qpos, fell
+    (state, fell), (contacts, vx, power, qpos, wz) = jax.lax.scan(body, carry, None, steps)
+    return contacts, vx, power, qpos, fell, wz

@@ -57,21 +57,53 @@ def aer_paper() -> RewardConfig:
 
 def velocity(energy_weight_per_w: float = 0.0) -> RewardConfig:
     """Isaac Lab's flat Go2 velocity reward, additive; `energy_weight_per_w` < 0 adds -w * sum|tau qdot|."""
-    weights = {
-        "track_lin_vel_xy_exp": 1.5,
-        "track_ang_vel_z_exp": 0.75,
-        "lin_vel_z_l2": -2.0,
-        "ang_vel_xy_l2": -0.05,
-        "joint_torques_l2": -2e-4,
-        "joint_acc_l2": -2.5e-7,
-        "action_rate_l2": -0.01,
-        "feet_air_time_sum": 0.25,
-        "flat_orientation_l2": -2.5,
-        "undesired_contacts_count": -1.0,
-    }
+    return _additive(GO2_VELOCITY_WEIGHTS, energy_weight_per_w)
+
+
+def velocity_anymal_c(energy_weight_per_w: float = 0.0) -> RewardConfig:
+    """Isaac Lab's flat ANYmal C velocity reward: its base velocity weights with the flat overrides.
+
+    The Go2's torque weight (-2e-4 per N^2 m^2) is 8x Isaac Lab's ANYmal value; on ANYmal's ~80 N m
+    joints it outweighs the tracking terms, and the policy learns to end its episodes at once.
+    """
+    return _additive(ANYMAL_C_VELOCITY_WEIGHTS, energy_weight_per_w)
+
+
+def _additive(weights: dict[str, float], energy_weight_per_w: float) -> RewardConfig:
+    weights = dict(weights)
     if energy_weight_per_w:
         weights["mech_power_l1"] = energy_weight_per_w
     return RewardConfig(weights=weights, composition="additive")
+
+
+GO2_VELOCITY_WEIGHTS = {
+    "track_lin_vel_xy_exp": 1.5,
+    "track_ang_vel_z_exp": 0.75,
+    "lin_vel_z_l2": -2.0,
+    "ang_vel_xy_l2": -0.05,
+    "joint_torques_l2": -2e-4,
+    "joint_acc_l2": -2.5e-7,
+    "action_rate_l2": -0.01,
+    "feet_air_time_sum": 0.25,
+    "flat_orientation_l2": -2.5,
+    "undesired_contacts_count": -1.0,
+}
+
+# Isaac Lab's LocomotionVelocityRoughEnvCfg rewards with AnymalCFlatEnvCfg's overrides (orientation -5,
+# torques -2.5e-5, feet air time 0.5). Isaac Lab counts thigh contacts only; the env counts every
+# undesired body of the robot spec.
+ANYMAL_C_VELOCITY_WEIGHTS = {
+    "track_lin_vel_xy_exp": 1.0,
+    "track_ang_vel_z_exp": 0.5,
+    "lin_vel_z_l2": -2.0,
+    "ang_vel_xy_l2": -0.05,
+    "joint_torques_l2": -2.5e-5,
+    "joint_acc_l2": -2.5e-7,
+    "action_rate_l2": -0.01,
+    "feet_air_time_sum": 0.5,
+    "flat_orientation_l2": -5.0,
+    "undesired_contacts_count": -1.0,
+}
 
 
 PRESETS = {"seed": aer_seed, "paper": aer_paper}

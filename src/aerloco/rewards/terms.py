@@ -79,12 +79,25 @@ def energy_reward(
     Args: joint_vel, joint_torque [N, J] (rad/s, N m); lin_vel_x, ang_vel_z [N] (body frame, m/s, rad/s).
     Returns: [N] in (0, 1].
     """
-    xp = _xp(joint_vel, joint_torque, lin_vel_x, ang_vel_z)
-    power = xp.abs(joint_torque * joint_vel).sum(axis=-1)
+    power = _xp(joint_vel, joint_torque).abs(joint_torque * joint_vel).sum(axis=-1)
+    return energy_reward_of_power(power, lin_vel_x, ang_vel_z, sigma_lin, sigma_ang, clip_lin, clip_ang)
+
+
+def energy_reward_of_power(
+    power_w: Array,
+    lin_vel_x: Array,
+    ang_vel_z: Array,
+    sigma_lin: float = 1000.0,
+    sigma_ang: float = 500.0,
+    clip_lin: float = 0.2,
+    clip_ang: float = 0.2,
+) -> Array:
+    """R_en from the mechanical power sum_j |tau_j qdot_j| (W), any shape, broadcast with the speeds."""
+    xp = _xp(power_w, lin_vel_x, ang_vel_z)
     scale = sigma_lin * xp.maximum(xp.abs(lin_vel_x), clip_lin) + sigma_ang * xp.maximum(
         xp.abs(ang_vel_z), clip_ang
     )
-    return xp.exp(-power / scale)
+    return xp.exp(-power_w / scale)
 
 
 def energy_adaptive(x: RewardInputs, **sigmas: float) -> Array:
