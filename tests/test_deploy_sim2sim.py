@@ -138,8 +138,10 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "survival",
         "mean_power_w",
         "cot",
+        "energy_reward_mean",
         "gait",
     }
+    assert speed["energy_reward_mean"] is None  # sim2sim does not record R_en
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)
     meta = doc["meta"]
     assert meta["simulator"] == "mujoco-c"
