@@ -48,3 +48,25 @@ def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path)
         "0.5",
     ]
     assert main([*argv, "--out", str(tmp_path / "e"), "--check-tracking", "0.15"]) == 1
+
+
+def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
+    out = tmp_path / "e"
+    argv = [
+        "eval",
+        str(policy_dir),
+        "--speeds",
+        "1.0",
+        "--num-envs",
+        "1",
+        "--duration",
+        "1",
+        "--warmup",
+        "0.5",
+    ]
+    assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
+    meta = json.loads((out / "results.json").read_text())["meta"]
+    assert meta["physics_overrides"] == ["env.physics.line_search_iterations=3"]
+    bad = tmp_path / "bad"
+    assert main([*argv, "--out", str(bad), "--set", "env.physics.iterations=3"]) == 2  # unknown key
+    assert not bad.exists()

@@ -61,15 +61,29 @@ def _portable_path(path: Path) -> str:
         return source_label(path)
 
 
+PHYSICS_PREFIX = "env.physics."
+
+
 def evaluate_policy(
-    folder: Path, speeds: list[float], envs_per_speed: int, duration_s: float, warmup_s: float
+    folder: Path,
+    speeds: list[float],
+    envs_per_speed: int,
+    duration_s: float,
+    warmup_s: float,
+    physics_overrides: tuple[str, ...] = (),
 ):
-    """Rollouts and their results at each speed for one policy folder."""
+    """Rollouts and their results at each speed for one policy folder, in its training physics unless
+    `physics_overrides` (`env.physics.KEY=VALUE`) change it."""
+    import dataclasses
+
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
+    from aerloco.config import apply_overrides
     from aerloco.policy import load_policy
 
     policy = load_policy(folder)
+    if physics_overrides:
+        policy = dataclasses.replace(policy, cfg=apply_overrides(policy.cfg, list(physics_overrides)))
     rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s)
     results = [
         speed_result_from_rollout(
@@ -95,6 +109,7 @@ def evaluate_policy(
         "envs_per_speed": envs_per_speed,
         "duration_s": duration_s,
         "warmup_s": warmup_s,
+        "physics_overrides": list(physics_overrides),
     }
     return Evaluation(name, results, meta, rollouts, policy.cfg)
 
@@ -111,17 +126,29 @@ def cmd_eval(args: argparse.Namespace) -> int:
     _positive("--duration", args.duration)
     if args.warmup >= args.duration:
         raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
+    overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without the option
+    for item in overrides:
+        if not item.startswith(PHYSICS_PREFIX):
+            raise ConfigError(
+                f"eval --set {item!r}: only {PHYSICS_PREFIX}KEY=VALUE can change at evaluation "
+                "(e.g. env.physics.line_search_iterations=3)"
+            )
     folders = [Path(p) for p in [args.policy, *args.compare]]
     for f in folders:
         if not (f / "config.yaml").is_file():
             raise ConfigError(f"{f} is not a run or policy folder (no config.yaml)")
+        if overrides:  # a bad key or value stops here, before anything is written
+            from aerloco.config import apply_overrides
+            from aerloco.runner import load_config
+
+            apply_overrides(load_config(f / "config.yaml"), list(overrides))
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
     for folder in track(folders, description="evaluating", console=console):
         name, results, meta, rollouts, cfg = evaluate_policy(
-            folder, speeds, args.num_envs, args.duration, args.warmup
+            folder, speeds, args.num_envs, args.duration, args.warmup, overrides
         )
         by_policy[name] = results
         sub = out if len(folders) == 1 else out / name
@@ -288,5 +315,12 @@ def add_commands(sub) -> None:
         type=float,
         metavar="M_PER_S",
         help="exit 1 unless every speed tracks within this error with no falls",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="env.physics.KEY=VALUE",
+        help="evaluate in other physics than training's, e.g. env.physics.solver_iterations=8",
     )
     p.set_defaults(func=cmd_eval)
