@@ -95,6 +95,12 @@ def test_speed_result_drops_fallen_envs_and_warmup() -> None:
         contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8, energy_reward=r_en
     )
     assert with_r_en.energy_reward_mean == pytest.approx(0.5, abs=1e-12)
+    # The step reward the same way, then per second: 0.03 per step at DT_S after the warm-up.
+    step = r_en * 0.06
+    scored = speed_result_from_rollout(
+        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8, reward=step
+    )
+    assert scored.reward_per_s == pytest.approx(0.03 / DT_S, rel=1e-12)
     with pytest.raises(ValueError, match="warmup_s"):
         speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
 

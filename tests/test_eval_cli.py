@@ -67,6 +67,31 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
     meta = json.loads((out / "results.json").read_text())["meta"]
     assert meta["physics_overrides"] == ["env.physics.line_search_iterations=3"]
+    assert meta["reward_of"] == "go2-aer:seed"  # the test policy's own task
     bad = tmp_path / "bad"
     assert main([*argv, "--out", str(bad), "--set", "env.physics.iterations=3"]) == 2  # unknown key
     assert not bad.exists()
+
+
+def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
+    argv = [
+        "eval",
+        str(policy_dir),
+        "--speeds",
+        "1.0",
+        "--num-envs",
+        "1",
+        "--duration",
+        "1",
+        "--warmup",
+        "0.5",
+    ]
+    assert main([*argv, "--out", str(tmp_path / "own")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "paper"), "--reward-of", "go2-aer:paper"]) == 0
+    own, paper = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("own", "paper"))
+    assert paper["meta"]["reward_of"] == "go2-aer:paper"
+    # Same actions and physics, other reward: the gait statistics agree, the reward does not.
+    assert own["speeds"][0]["mean_power_w"] == paper["speeds"][0]["mean_power_w"]
+    assert own["speeds"][0]["reward_per_s"] != paper["speeds"][0]["reward_per_s"]
+    assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
+    assert not (tmp_path / "x").exists()

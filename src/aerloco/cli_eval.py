@@ -64,6 +64,36 @@ def _portable_path(path: Path) -> str:
 PHYSICS_PREFIX = "env.physics."
 
 
+def _check_folder(folder: Path, overrides: tuple[str, ...], reward_of: str | None) -> None:
+    """A missing folder, bad override or foreign scoring task stops here, before anything is written."""
+    from aerloco.config import apply_overrides
+    from aerloco.runner import load_config
+
+    if not (folder / "config.yaml").is_file():
+        raise ConfigError(f"{folder} is not a run or policy folder (no config.yaml)")
+    if overrides or reward_of:
+        cfg = load_config(folder / "config.yaml")
+        apply_overrides(cfg, list(overrides))
+        if reward_of:
+            _scoring_task(reward_of, cfg.robot)
+
+
+def _scoring_task(reward_of: str, robot: str):
+    """The task config `TASK[:PRESET]` names, which must be of `robot`."""
+    from aerloco.tasks import make_task
+
+    task, _, preset = reward_of.partition(":")
+    try:
+        cfg = make_task(task, preset or None)
+    except ValueError as err:
+        raise ConfigError(f"--reward-of {reward_of!r}: {err}") from None
+    if cfg.robot != robot:
+        raise ConfigError(
+            f"--reward-of {reward_of!r} is a task of {cfg.robot}, the policy's robot is {robot}"
+        )
+    return cfg
+
+
 def evaluate_policy(
     folder: Path,
     speeds: list[float],
@@ -71,9 +101,11 @@ def evaluate_policy(
     duration_s: float,
     warmup_s: float,
     physics_overrides: tuple[str, ...] = (),
+    reward_of: str | None = None,
 ):
     """Rollouts and their results at each speed for one policy folder, in its training physics unless
-    `physics_overrides` (`env.physics.KEY=VALUE`) change it."""
+    `physics_overrides` (`env.physics.KEY=VALUE`) change it, scored by its own reward or `reward_of`'s
+    (`TASK:PRESET`)."""
     import dataclasses
 
     from aerloco.analysis.report import speed_result_from_rollout
@@ -84,7 +116,9 @@ def evaluate_policy(
     policy = load_policy(folder)
     if physics_overrides:
         policy = dataclasses.replace(policy, cfg=apply_overrides(policy.cfg, list(physics_overrides)))
-    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s)
+    scorer = _scoring_task(reward_of, policy.cfg.robot) if reward_of else None
+    reward = scorer.reward if scorer else None
+    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=reward)
     results = [
         speed_result_from_rollout(
             r.contacts,
@@ -96,6 +130,7 @@ def evaluate_policy(
             r.dt_s,
             warmup_s,
             energy_reward=r.energy_reward,
+            reward=r.reward,
         )
         for r in rollouts
     ]
@@ -110,6 +145,7 @@ def evaluate_policy(
         "duration_s": duration_s,
         "warmup_s": warmup_s,
         "physics_overrides": list(physics_overrides),
+        "reward_of": f"{scorer.task}:{scorer.preset}" if scorer else f"{policy.cfg.task}:{policy.cfg.preset}",
     }
     return Evaluation(name, results, meta, rollouts, policy.cfg)
 
@@ -126,7 +162,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     _positive("--duration", args.duration)
     if args.warmup >= args.duration:
         raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
-    overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without the option
+    overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without these options
+    reward_of = getattr(args, "reward_of", None)
     for item in overrides:
         if not item.startswith(PHYSICS_PREFIX):
             raise ConfigError(
@@ -135,20 +172,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
             )
     folders = [Path(p) for p in [args.policy, *args.compare]]
     for f in folders:
-        if not (f / "config.yaml").is_file():
-            raise ConfigError(f"{f} is not a run or policy folder (no config.yaml)")
-        if overrides:  # a bad key or value stops here, before anything is written
-            from aerloco.config import apply_overrides
-            from aerloco.runner import load_config
-
-            apply_overrides(load_config(f / "config.yaml"), list(overrides))
+        _check_folder(f, overrides, reward_of)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
     for folder in track(folders, description="evaluating", console=console):
         name, results, meta, rollouts, cfg = evaluate_policy(
-            folder, speeds, args.num_envs, args.duration, args.warmup, overrides
+            folder, speeds, args.num_envs, args.duration, args.warmup, overrides, reward_of
         )
         by_policy[name] = results
         sub = out if len(folders) == 1 else out / name
@@ -322,5 +353,10 @@ def add_commands(sub) -> None:
         default=[],
         metavar="env.physics.KEY=VALUE",
         help="evaluate in other physics than training's, e.g. env.physics.solver_iterations=8",
+    )
+    p.add_argument(
+        "--reward-of",
+        metavar="TASK[:PRESET]",
+        help="score the rollouts with this task's reward (results' reward_per_s), e.g. go2-aer:paper",
     )
     p.set_defaults(func=cmd_eval)

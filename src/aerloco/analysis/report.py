@@ -47,6 +47,8 @@ class SpeedResult:
         gait: gait statistics of the same rollouts.
         energy_reward_mean: mean AER energy term R_en in (0, 1] with the task's scales (``nan`` when
             not recorded), to check that the scales suit the robot's power.
+        reward_per_s: mean step reward over the step period, per second (``nan`` when not recorded);
+            with ``eval --reward-of`` the reward of another task.
     """
 
     command_vx: float
@@ -57,6 +59,7 @@ class SpeedResult:
     cot: float
     gait: GaitStats
     energy_reward_mean: float = math.nan
+    reward_per_s: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -68,6 +71,7 @@ class SpeedResult:
             "mean_power_w": self.mean_power_w,
             "cot": self.cot,
             "energy_reward_mean": self.energy_reward_mean,
+            "reward_per_s": self.reward_per_s,
             "gait": self.gait.to_dict(),
         }
 
@@ -76,8 +80,8 @@ class SpeedResult:
         """Inverse of :meth:`to_dict`; ``None`` reads back as ``nan``."""
         scalars = ("command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot")
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
-        r_en = data.get("energy_reward_mean")  # absent from results written before it was recorded
-        values["energy_reward_mean"] = math.nan if r_en is None else float(r_en)
+        for key in ("energy_reward_mean", "reward_per_s"):  # absent from results written before them
+            values[key] = math.nan if data.get(key) is None else float(data[key])
         return cls(**values, gait=GaitStats.from_dict(dict(data["gait"])))
 
 
@@ -101,6 +105,7 @@ def speed_result_from_rollout(
     warmup_s: float = 0.0,
     g: float = G_MPS2,
     energy_reward: ArrayLike | None = None,
+    reward: ArrayLike | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -117,6 +122,7 @@ def speed_result_from_rollout(
             the steady gait under study.
         g: gravitational acceleration in m/s^2.
         energy_reward: R_en per step, ``[T]`` or ``[E, T]``; averaged like the power.
+        reward: step reward (dt-scaled), ``[T]`` or ``[E, T]``; averaged like the power, divided by ``dt``.
 
     Returns:
         :class:`SpeedResult`.
@@ -131,9 +137,12 @@ def speed_result_from_rollout(
         raise ValueError(f"warmup_s={warmup_s} drops all {vel_e.shape[1]} steps")
     summary = summarise_speed_run(vel_e[:, skip:], power_e[:, skip:], mass_kg, command_vx, fell, g=g)
     keep = surviving_envs(fell, contacts_e.shape[0])
-    r_en = math.nan
-    if energy_reward is not None:
-        r_en = float(np.mean(as_env_major(energy_reward, 0, "energy_reward", dtype=float)[keep, skip:]))
+
+    def kept_mean(signal: ArrayLike | None, name: str) -> float:
+        if signal is None:
+            return math.nan
+        return float(np.mean(as_env_major(signal, 0, name, dtype=float)[keep, skip:]))
+
     return SpeedResult(
         command_vx=summary.command_vx,
         measured_vx=summary.measured_vx,
@@ -142,7 +151,8 @@ def speed_result_from_rollout(
         mean_power_w=summary.mean_power_w,
         cot=summary.cot,
         gait=gait_stats(contacts_e[keep, skip:], dt),
-        energy_reward_mean=r_en,
+        energy_reward_mean=kept_mean(energy_reward, "energy_reward"),
+        reward_per_s=kept_mean(reward, "reward") / dt,
     )
 
 

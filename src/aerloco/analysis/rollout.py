@@ -15,6 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from aerloco.envs.config import EnvConfig, NoiseConfig
+from aerloco.rewards.compose import RewardConfig
 from aerloco.rewards.terms import energy_reward_of_power
 from aerloco.tasks import TaskConfig, build_env
 
@@ -31,6 +32,7 @@ class SpeedRollout:
     dt_s: float
     qpos: np.ndarray | None = None  # [E, T, nq] for rendering
     energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, task's sigmas
+    reward: np.ndarray | None = None  # [E, T] the step reward (dt-scaled) of the rollout's reward config
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -57,17 +59,26 @@ def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConf
 
 
 def rollout_speeds(
-    policy, speeds: list[float], envs_per_speed: int, duration_s: float, seed: int = 0
+    policy,
+    speeds: list[float],
+    envs_per_speed: int,
+    duration_s: float,
+    seed: int = 0,
+    reward: RewardConfig | None = None,
 ) -> tuple[list[SpeedRollout], float]:
-    """Rolls `policy` (an `aerloco.policy.Policy`) at each speed; returns the rollouts and the robot mass."""
+    """Rolls `policy` (an `aerloco.policy.Policy`) at each speed; returns the rollouts and the robot mass.
+
+    `reward` scores the rollouts with another task's reward instead of the policy's own (the actions
+    do not depend on it): which gait a reward prefers, whichever policy walks it.
+    """
     cfg: TaskConfig = policy.cfg
     n = len(speeds) * envs_per_speed
     env_cfg = eval_env_config(cfg.env, n, duration_s)
-    env = build_env(dataclasses.replace(cfg, env=env_cfg))
+    env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=reward or cfg.reward))
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     run = jax.jit(lambda key: _run(env, policy, command, steps, key))
-    contacts, vx, power, qpos, fell, wz = jax.device_get(run(jax.random.PRNGKey(seed)))
+    contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(run(jax.random.PRNGKey(seed)))
     r = cfg.reward
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
@@ -85,6 +96,7 @@ def rollout_speeds(
                 dt_s=env.dt,
                 qpos=np.swapaxes(qpos[:, sl], 0, 1),
                 energy_reward=np.swapaxes(r_en[:, sl], 0, 1),
+                reward=np.swapaxes(step_reward[:, sl], 0, 1),
             )
         )
     return out, env.robot.total_mass_kg
@@ -106,11 +118,12 @@ def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
             state.metrics["mech_power_w"],
             state.data.qpos,
             state.obs[:, 5],  # measured body yaw rate (eval observations carry no noise)
+            state.reward,
         )
         # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
     carry = (state, jnp.zeros(env.num_envs, bool))
-    (state, fell), (contacts, vx, power, qpos, wz) = jax.lax.scan(body, carry, None, steps)
-    return contacts, vx, power, qpos, fell, wz
+    (state, fell), (contacts, vx, power, qpos, wz, reward) = jax.lax.scan(body, carry, None, steps)
+    return contacts, vx, power, qpos, fell, wz, reward
