@@ -24,7 +24,10 @@ CASES = [
     (["eval", "x", "--speeds", "0.5,9"], "--speeds [9.0] outside the allowed range [-5.0, 5.0] m/s"),
     (["eval", "x", "--speeds", "1:0.5:-1"], "is not a comma list (0.5,1.0) or start:stop:step"),
     (["eval", "x", "--num-envs", "0"], "--num-envs must be > 0, got 0"),
-    (["eval", "x", "--set", "ppo.learning_rate=1"], "only env.physics.KEY=VALUE can change at evaluation"),
+    (
+        ["eval", "x", "--set", "ppo.learning_rate=1"],
+        "only env.physics.KEY=VALUE (the physics) and reward.KEY=VALUE",
+    ),
 ]
 
 

@@ -66,7 +66,7 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     ]
     assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
     meta = json.loads((out / "results.json").read_text())["meta"]
-    assert meta["physics_overrides"] == ["env.physics.line_search_iterations=3"]
+    assert meta["overrides"] == ["env.physics.line_search_iterations=3"]
     assert meta["reward_of"] == "go2-aer:seed"  # the test policy's own task
     bad = tmp_path / "bad"
     assert main([*argv, "--out", str(bad), "--set", "env.physics.iterations=3"]) == 2  # unknown key
@@ -93,5 +93,13 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     # Same actions and physics, other reward: the gait statistics agree, the reward does not.
     assert own["speeds"][0]["mean_power_w"] == paper["speeds"][0]["mean_power_w"]
     assert own["speeds"][0]["reward_per_s"] != paper["speeds"][0]["reward_per_s"]
+    argv_paper = [*argv, "--reward-of", "go2-aer:paper"]
+    assert (
+        main([*argv_paper, "--out", str(tmp_path / "w0"), "--set", "reward.weights.energy_adaptive=0"]) == 0
+    )
+    no_energy = json.loads((tmp_path / "w0" / "results.json").read_text())
+    assert no_energy["meta"]["overrides"] == ["reward.weights.energy_adaptive=0"]
+    # Without its energy weight (0.8 of the positive part) the paper reward pays less for the same steps.
+    assert no_energy["speeds"][0]["reward_per_s"] < paper["speeds"][0]["reward_per_s"]
     assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
     assert not (tmp_path / "x").exists()

@@ -61,7 +61,7 @@ def _portable_path(path: Path) -> str:
         return source_label(path)
 
 
-PHYSICS_PREFIX = "env.physics."
+PHYSICS_PREFIX, REWARD_PREFIX = "env.physics.", "reward."
 
 
 def _check_folder(folder: Path, overrides: tuple[str, ...], reward_of: str | None) -> None:
@@ -73,9 +73,13 @@ def _check_folder(folder: Path, overrides: tuple[str, ...], reward_of: str | Non
         raise ConfigError(f"{folder} is not a run or policy folder (no config.yaml)")
     if overrides or reward_of:
         cfg = load_config(folder / "config.yaml")
-        apply_overrides(cfg, list(overrides))
-        if reward_of:
-            _scoring_task(reward_of, cfg.robot)
+        scorer = _scoring_task(reward_of, cfg.robot) if reward_of else cfg
+        apply_overrides(cfg, _starting(overrides, PHYSICS_PREFIX))
+        apply_overrides(scorer, _starting(overrides, REWARD_PREFIX))
+
+
+def _starting(overrides: tuple[str, ...], prefix: str) -> list[str]:
+    return [o for o in overrides if o.startswith(prefix)]
 
 
 def _scoring_task(reward_of: str, robot: str):
@@ -100,12 +104,12 @@ def evaluate_policy(
     envs_per_speed: int,
     duration_s: float,
     warmup_s: float,
-    physics_overrides: tuple[str, ...] = (),
+    overrides: tuple[str, ...] = (),
     reward_of: str | None = None,
 ):
     """Rollouts and their results at each speed for one policy folder, in its training physics unless
-    `physics_overrides` (`env.physics.KEY=VALUE`) change it, scored by its own reward or `reward_of`'s
-    (`TASK:PRESET`)."""
+    `env.physics.KEY=VALUE` overrides change it, scored by its own reward or `reward_of`'s
+    (`TASK:PRESET`), changed by `reward.KEY=VALUE` overrides."""
     import dataclasses
 
     from aerloco.analysis.report import speed_result_from_rollout
@@ -114,11 +118,12 @@ def evaluate_policy(
     from aerloco.policy import load_policy
 
     policy = load_policy(folder)
-    if physics_overrides:
-        policy = dataclasses.replace(policy, cfg=apply_overrides(policy.cfg, list(physics_overrides)))
-    scorer = _scoring_task(reward_of, policy.cfg.robot) if reward_of else None
-    reward = scorer.reward if scorer else None
-    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=reward)
+    physics = _starting(overrides, PHYSICS_PREFIX)
+    if physics:
+        policy = dataclasses.replace(policy, cfg=apply_overrides(policy.cfg, physics))
+    scorer = _scoring_task(reward_of, policy.cfg.robot) if reward_of else policy.cfg
+    scorer = apply_overrides(scorer, _starting(overrides, REWARD_PREFIX))
+    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
     results = [
         speed_result_from_rollout(
             r.contacts,
@@ -144,8 +149,8 @@ def evaluate_policy(
         "envs_per_speed": envs_per_speed,
         "duration_s": duration_s,
         "warmup_s": warmup_s,
-        "physics_overrides": list(physics_overrides),
-        "reward_of": f"{scorer.task}:{scorer.preset}" if scorer else f"{policy.cfg.task}:{policy.cfg.preset}",
+        "overrides": list(overrides),
+        "reward_of": f"{scorer.task}:{scorer.preset}",
     }
     return Evaluation(name, results, meta, rollouts, policy.cfg)
 
@@ -165,10 +170,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without these options
     reward_of = getattr(args, "reward_of", None)
     for item in overrides:
-        if not item.startswith(PHYSICS_PREFIX):
+        if not item.startswith((PHYSICS_PREFIX, REWARD_PREFIX)):
             raise ConfigError(
-                f"eval --set {item!r}: only {PHYSICS_PREFIX}KEY=VALUE can change at evaluation "
-                "(e.g. env.physics.line_search_iterations=3)"
+                f"eval --set {item!r}: only {PHYSICS_PREFIX}KEY=VALUE (the physics) and "
+                f"{REWARD_PREFIX}KEY=VALUE (the scoring reward) can change at evaluation"
             )
     folders = [Path(p) for p in [args.policy, *args.compare]]
     for f in folders:
@@ -351,8 +356,9 @@ def add_commands(sub) -> None:
         "--set",
         action="append",
         default=[],
-        metavar="env.physics.KEY=VALUE",
-        help="evaluate in other physics than training's, e.g. env.physics.solver_iterations=8",
+        metavar="KEY=VALUE",
+        help="env.physics.*: evaluate in other physics than training's (env.physics.solver_iterations=8); "
+        "reward.*: change the scoring reward (reward.energy_sigma_lin=150)",
     )
     p.add_argument(
         "--reward-of",
