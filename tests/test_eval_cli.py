@@ -101,5 +101,10 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     assert no_energy["meta"]["overrides"] == ["reward.weights.energy_adaptive=0"]
     # Without its energy weight (0.8 of the positive part) the paper reward pays less for the same steps.
     assert no_energy["speeds"][0]["reward_per_s"] < paper["speeds"][0]["reward_per_s"]
+    # R_en is reported with the scoring reward's scales: a smaller power scale gives a smaller R_en.
+    argv_scale = [*argv_paper, "--out", str(tmp_path / "s"), "--set", "reward.energy_sigma_lin=150"]
+    assert main(argv_scale) == 0
+    scaled = json.loads((tmp_path / "s" / "results.json").read_text())
+    assert scaled["speeds"][0]["energy_reward_mean"] < paper["speeds"][0]["energy_reward_mean"]
     assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
     assert not (tmp_path / "x").exists()

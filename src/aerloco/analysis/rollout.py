@@ -31,7 +31,7 @@ class SpeedRollout:
     fell: np.ndarray  # [E] bool
     dt_s: float
     qpos: np.ndarray | None = None  # [E, T, nq] for rendering
-    energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, task's sigmas
+    energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, scoring sigmas
     reward: np.ndarray | None = None  # [E, T] the step reward (dt-scaled) of the rollout's reward config
 
 
@@ -79,7 +79,7 @@ def rollout_speeds(
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     run = jax.jit(lambda key: _run(env, policy, command, steps, key))
     contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(run(jax.random.PRNGKey(seed)))
-    r = cfg.reward
+    r = reward or cfg.reward
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
