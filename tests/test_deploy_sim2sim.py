@@ -139,9 +139,10 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "mean_power_w",
         "cot",
         "energy_reward_mean",
+        "reward_per_s",
         "gait",
     }
-    assert speed["energy_reward_mean"] is None  # sim2sim does not record R_en
+    assert speed["energy_reward_mean"] is None and speed["reward_per_s"] is None  # not recorded here
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)
     meta = doc["meta"]
     assert meta["simulator"] == "mujoco-c"
