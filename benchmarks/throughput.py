@@ -440,8 +440,8 @@ def main(argv: list[str] | None = None) -> dict:
         raise SystemExit(f"error: {err}") from None
     device = jax.devices()[0]
     commit, dirty = git_commit()
-    if args.commit:  # e.g. on a machine whose copy of the tree has no .git
-        commit, dirty = args.commit, None if commit == "nogit" else dirty
+    if args.commit:  # a copy of the tree whose .git is absent or stale: its state says nothing
+        commit, dirty = args.commit, None
     result = {
         "card": card_name(device.device_kind),
         "device_kind": device.device_kind,
