@@ -34,8 +34,9 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
     assert html.count("data:image/png;base64,") >= 3
 
 
-def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path):
-    argv = [
+def short_eval(policy_dir) -> list[str]:
+    """`aerloco eval` of one env for 1 s at 1 m/s, without --out."""
+    return [
         "eval",
         str(policy_dir),
         "--speeds",
@@ -47,23 +48,16 @@ def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path)
         "--warmup",
         "0.5",
     ]
+
+
+def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path):
+    argv = short_eval(policy_dir)
     assert main([*argv, "--out", str(tmp_path / "e"), "--check-tracking", "0.15"]) == 1
 
 
 def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     out = tmp_path / "e"
-    argv = [
-        "eval",
-        str(policy_dir),
-        "--speeds",
-        "1.0",
-        "--num-envs",
-        "1",
-        "--duration",
-        "1",
-        "--warmup",
-        "0.5",
-    ]
+    argv = short_eval(policy_dir)
     assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
     meta = json.loads((out / "results.json").read_text())["meta"]
     assert meta["overrides"] == ["env.physics.line_search_iterations=3"]
@@ -74,18 +68,7 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
 
 
 def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
-    argv = [
-        "eval",
-        str(policy_dir),
-        "--speeds",
-        "1.0",
-        "--num-envs",
-        "1",
-        "--duration",
-        "1",
-        "--warmup",
-        "0.5",
-    ]
+    argv = short_eval(policy_dir)
     assert main([*argv, "--out", str(tmp_path / "own")]) == 0
     assert main([*argv, "--out", str(tmp_path / "paper"), "--reward-of", "go2-aer:paper"]) == 0
     own, paper = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("own", "paper"))

@@ -66,20 +66,23 @@ PHYSICS_PREFIX, REWARD_PREFIX = "env.physics.", "reward."
 
 def _check_folder(folder: Path, overrides: tuple[str, ...], reward_of: str | None) -> None:
     """A missing folder, bad override or foreign scoring task stops here, before anything is written."""
-    from aerloco.config import apply_overrides
     from aerloco.runner import load_config
 
     if not (folder / "config.yaml").is_file():
         raise ConfigError(f"{folder} is not a run or policy folder (no config.yaml)")
     if overrides or reward_of:
-        cfg = load_config(folder / "config.yaml")
-        scorer = _scoring_task(reward_of, cfg.robot) if reward_of else cfg
-        apply_overrides(cfg, _starting(overrides, PHYSICS_PREFIX))
-        apply_overrides(scorer, _starting(overrides, REWARD_PREFIX))
+        _eval_configs(load_config(folder / "config.yaml"), overrides, reward_of)
 
 
-def _starting(overrides: tuple[str, ...], prefix: str) -> list[str]:
-    return [o for o in overrides if o.startswith(prefix)]
+def _eval_configs(cfg, overrides: tuple[str, ...], reward_of: str | None):
+    """(the policy's config in the evaluation physics, the config whose reward scores the rollouts)."""
+    from aerloco.config import apply_overrides
+
+    def starting(prefix: str) -> list[str]:
+        return [o for o in overrides if o.startswith(prefix)]
+
+    scorer = _scoring_task(reward_of, cfg.robot) if reward_of else cfg
+    return apply_overrides(cfg, starting(PHYSICS_PREFIX)), apply_overrides(scorer, starting(REWARD_PREFIX))
 
 
 def _scoring_task(reward_of: str, robot: str):
@@ -114,15 +117,11 @@ def evaluate_policy(
 
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
-    from aerloco.config import apply_overrides
     from aerloco.policy import load_policy
 
     policy = load_policy(folder)
-    physics = _starting(overrides, PHYSICS_PREFIX)
-    if physics:
-        policy = dataclasses.replace(policy, cfg=apply_overrides(policy.cfg, physics))
-    scorer = _scoring_task(reward_of, policy.cfg.robot) if reward_of else policy.cfg
-    scorer = apply_overrides(scorer, _starting(overrides, REWARD_PREFIX))
+    rolled, scorer = _eval_configs(policy.cfg, overrides, reward_of)
+    policy = dataclasses.replace(policy, cfg=rolled)
     rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
     results = [
         speed_result_from_rollout(

@@ -72,14 +72,14 @@ def rollout_speeds(
     do not depend on it): which gait a reward prefers, whichever policy walks it.
     """
     cfg: TaskConfig = policy.cfg
+    r = reward or cfg.reward
     n = len(speeds) * envs_per_speed
     env_cfg = eval_env_config(cfg.env, n, duration_s)
-    env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=reward or cfg.reward))
+    env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=r))
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     run = jax.jit(lambda key: _run(env, policy, command, steps, key))
     contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(run(jax.random.PRNGKey(seed)))
-    r = reward or cfg.reward
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
