@@ -156,18 +156,18 @@ def guarded(name: str, row: dict, fn: Callable[[], dict]) -> None:
 
 
 def bench_ceiling(
-    env: Any, device: jax.Device, steps: int, repeats: int, seed: int, action_std: float = 0.0
+    env: Any, device: jax.Device, steps: int, repeats: int, seed: int, noise_std: float = 1.0
 ) -> dict:
-    """Env steps/s of `steps` env steps scanned inside one jit, each from a fresh reset.
+    """Env steps/s of `steps` env steps scanned inside one jit, each call from a fresh reset.
 
-    `action_std` 0 gives the issue's ceiling (zero actions: the robot stands); > 0 feeds N(0, std^2)
-    actions, what an untrained policy's rollout sends, to price the physics of a moving robot
-    (`ceiling_noise_*` keys).
+    Timed twice with one compiled program (the action scale is an input): zero actions (the issue's
+    ceiling: the robot stands, `ceiling_*` keys), then N(0, noise_std^2) actions, what an untrained
+    policy's rollout sends, to price the physics of a moving robot (`ceiling_noise_*` keys).
     """
 
-    def run(state: Any, key: jax.Array) -> Any:
+    def run(state: Any, key: jax.Array, std: jax.Array) -> Any:
         def one(s: Any, k: jax.Array) -> tuple[Any, None]:
-            action = action_std * jax.random.normal(k, (env.num_envs, env.action_size), jnp.float32)
+            action = std * jax.random.normal(k, (env.num_envs, env.action_size), jnp.float32)
             return env.step(s, action), None
 
         return jax.lax.scan(one, state, jax.random.split(key, steps))[0]
@@ -176,22 +176,21 @@ def bench_ceiling(
     key = jax.random.PRNGKey(seed)
     state = ppo.unalias(jax.device_put(fresh(key), device))
     start = time.perf_counter()
-    compiled = jax.jit(run, donate_argnums=0).lower(state, key).compile()
-    compile_s = time.perf_counter() - start
-    times = []
-    for r in range(repeats + 1):  # the first call warms up
-        state = jax.block_until_ready(ppo.unalias(jax.device_put(fresh(key), device)))
-        start = time.perf_counter()
-        state = jax.block_until_ready(compiled(state, jax.random.fold_in(key, r)))
-        times.append(time.perf_counter() - start)
+    compiled = jax.jit(run, donate_argnums=0).lower(state, key, jnp.float32(0.0)).compile()
+    row = {"ceiling_compile_s": time.perf_counter() - start}
     del state
-    prefix = "ceiling_noise" if action_std > 0 else "ceiling"
-    return {
-        f"{prefix}_steps_per_s": env.num_envs * steps * repeats / sum(times[1:]),
-        f"{prefix}_compile_s": compile_s,
-        f"{prefix}_call_s": times[1:],
-        f"jax_peak_gpu_mem_gb_after_{prefix}": jax_peak_gb(device),
-    }
+    for prefix, std in (("ceiling", 0.0), ("ceiling_noise", noise_std)):
+        times = []
+        for r in range(repeats + 1):  # the first call warms up
+            state = jax.block_until_ready(ppo.unalias(jax.device_put(fresh(key), device)))
+            start = time.perf_counter()
+            state = jax.block_until_ready(compiled(state, jax.random.fold_in(key, r), jnp.float32(std)))
+            times.append(time.perf_counter() - start)
+        del state
+        row[f"{prefix}_steps_per_s"] = env.num_envs * steps * repeats / sum(times[1:])
+        row[f"{prefix}_call_s"] = times[1:]
+        row[f"jax_peak_gpu_mem_gb_after_{prefix}"] = jax_peak_gb(device)
+    return row
 
 
 def _fresh_state(env: Any, cfg: TaskConfig, device: jax.Device, seed: int) -> ppo.TrainState:
@@ -473,9 +472,14 @@ def main(argv: list[str] | None = None) -> dict:
         row.update(rsl_rl_steps_per_s=None, compile_s=None, peak_gpu_mem_gb=None)
         row["date"] = datetime.now(UTC).isoformat(timespec="seconds")
         env = build_env(cfg)
-        ceiling = partial(bench_ceiling, env, device, args.ceiling_steps, args.ceiling_repeats, args.seed)
-        guarded("ceiling", row, ceiling)
-        guarded("ceiling_noise", row, partial(ceiling, action_std=cfg.ppo.init_noise_std))
+        guarded(
+            "ceiling",
+            row,
+            partial(
+                bench_ceiling, env, device, args.ceiling_steps, args.ceiling_repeats, args.seed,
+                noise_std=cfg.ppo.init_noise_std,
+            ),
+        )  # fmt: skip
         print(
             f"   ceiling {_fmt(row['ceiling_steps_per_s'])} steps/s "
             f"(N(0, {cfg.ppo.init_noise_std:g}) actions: {_fmt(row.get('ceiling_noise_steps_per_s'))})",

@@ -94,10 +94,10 @@ def test_runner_learns_on_adapter(env, task):
 
 def test_ceiling_prices_standing_and_moving_apart(env):
     device = jax.devices()[0]
-    still = bench_ceiling(env, device, steps=2, repeats=1, seed=0)
-    moving = bench_ceiling(env, device, steps=2, repeats=1, seed=0, action_std=1.0)
-    assert still["ceiling_steps_per_s"] > 0 and len(still["ceiling_call_s"]) == 1
-    assert moving["ceiling_noise_steps_per_s"] > 0 and "ceiling_steps_per_s" not in moving
+    row = bench_ceiling(env, device, steps=2, repeats=1, seed=0)
+    assert row["ceiling_steps_per_s"] > 0 and len(row["ceiling_call_s"]) == 1
+    assert row["ceiling_noise_steps_per_s"] > 0 and len(row["ceiling_noise_call_s"]) == 1
+    assert row["ceiling_compile_s"] > 0  # one program for both: the action scale is an input
 
 
 def test_profile_comes_as_one_archive(env, task, tmp_path):

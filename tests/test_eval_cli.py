@@ -18,7 +18,18 @@ def policy_dir(tmp_path_factory):
 
 def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
     out = tmp_path / "demo"
-    argv = ["demo", "--policy", str(policy_dir), "--speeds", "0.5,1.0", "--num-envs", "2"]
+    # A small frame: software rendering of 640 x 400 costs ~0.7 s a frame on 2 cores.
+    argv = [
+        "demo",
+        "--policy",
+        str(policy_dir),
+        "--speeds",
+        "0.5,1.0",
+        "--num-envs",
+        "2",
+        "--video-size",
+        "160x96",
+    ]
     assert main([*argv, "--duration", "1.5", "--warmup", "0.5", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
     assert {"report.html", "results.json", "cot_vs_speed.png", "gait_map.png", "demo.mp4"} <= names
@@ -29,7 +40,8 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
         15.206, abs=1e-3
     )
     # 2 speeds x 1.5 s at 25 frames per second (every second control step)
-    assert imageio.get_reader(out / "demo.mp4").count_frames() == 2 * 38
+    video = imageio.get_reader(out / "demo.mp4")
+    assert video.count_frames() == 2 * 38 and video.get_data(0).shape == (96, 160, 3)
     html = (out / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 3
 
@@ -76,18 +88,15 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     # Same actions and physics, other reward: the gait statistics agree, the reward does not.
     assert own["speeds"][0]["mean_power_w"] == paper["speeds"][0]["mean_power_w"]
     assert own["speeds"][0]["reward_per_s"] != paper["speeds"][0]["reward_per_s"]
-    argv_paper = [*argv, "--reward-of", "go2-aer:paper"]
-    assert (
-        main([*argv_paper, "--out", str(tmp_path / "w0"), "--set", "reward.weights.energy_adaptive=0"]) == 0
-    )
-    no_energy = json.loads((tmp_path / "w0" / "results.json").read_text())
-    assert no_energy["meta"]["overrides"] == ["reward.weights.energy_adaptive=0"]
+    # Both overrides in one run (each new scoring reward is a new program to compile).
+    changes = ["reward.weights.energy_adaptive=0", "reward.energy_sigma_lin=150"]
+    argv_changed = [*argv, "--reward-of", "go2-aer:paper", "--out", str(tmp_path / "w0")]
+    assert main([*argv_changed, "--set", changes[0], "--set", changes[1]]) == 0
+    changed = json.loads((tmp_path / "w0" / "results.json").read_text())
+    assert changed["meta"]["overrides"] == changes
     # Without its energy weight (0.8 of the positive part) the paper reward pays less for the same steps.
-    assert no_energy["speeds"][0]["reward_per_s"] < paper["speeds"][0]["reward_per_s"]
+    assert changed["speeds"][0]["reward_per_s"] < paper["speeds"][0]["reward_per_s"]
     # R_en is reported with the scoring reward's scales: a smaller power scale gives a smaller R_en.
-    argv_scale = [*argv_paper, "--out", str(tmp_path / "s"), "--set", "reward.energy_sigma_lin=150"]
-    assert main(argv_scale) == 0
-    scaled = json.loads((tmp_path / "s" / "results.json").read_text())
-    assert scaled["speeds"][0]["energy_reward_mean"] < paper["speeds"][0]["energy_reward_mean"]
+    assert changed["speeds"][0]["energy_reward_mean"] < paper["speeds"][0]["energy_reward_mean"]
     assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
     assert not (tmp_path / "x").exists()

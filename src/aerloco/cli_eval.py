@@ -38,6 +38,17 @@ def parse_speeds(text: str) -> list[float]:
     return [float(s) for s in speeds]
 
 
+def parse_video_size(text: str) -> tuple[int, int]:
+    """`640x400` -> (width, height) in pixels."""
+    try:
+        width, height = (int(x) for x in text.lower().split("x"))
+    except ValueError:
+        raise ConfigError(f"--video-size {text!r} is not WIDTHxHEIGHT in pixels, e.g. 640x400") from None
+    if not (16 <= width <= 4096 and 16 <= height <= 4096):
+        raise ConfigError(f"--video-size {text!r}: width and height must be 16 to 4096 pixels")
+    return width, height
+
+
 def _positive(name: str, value: float) -> None:
     if value <= 0:
         raise ConfigError(f"{name} must be > 0, got {value}")
@@ -166,6 +177,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     _positive("--duration", args.duration)
     if args.warmup >= args.duration:
         raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
+    video_size = parse_video_size(args.video_size)
     overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without these options
     reward_of = getattr(args, "reward_of", None)
     for item in overrides:
@@ -195,7 +207,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             diagrams.append((png, f"Footfalls: {title}"))
         _print_table(console, name, results, args.check_tracking)
         if args.video and len(folders) == 1:
-            _write_video(cfg, rollouts, Path(args.video), console)
+            _write_video(cfg, rollouts, Path(args.video), video_size, console)
     report = write_report(out, by_policy, title="aerloco evaluation", extra_figures=diagrams)
     console.print(f"report: {report}")
     if args.check_tracking is not None:
@@ -221,11 +233,11 @@ def _visual_model(cfg):
     return build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True)
 
 
-def _write_video(cfg, rollouts, path: Path, console) -> None:
+def _write_video(cfg, rollouts, path: Path, size: tuple[int, int], console) -> None:
     from aerloco.analysis.video import render_rollouts
 
     try:
-        render_rollouts(_visual_model(cfg), rollouts, path)
+        render_rollouts(_visual_model(cfg), rollouts, path, *size)
         console.print(f"video: {path}")
     except Exception as err:  # no OpenGL here: the report is still complete without the video
         console.print(
@@ -266,6 +278,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     speeds = parse_speeds(args.speeds if args.speeds else str(args.speed))
     _positive("--duration", args.duration)
+    video_size = parse_video_size(args.video_size)
     if not (Path(args.policy) / "config.yaml").is_file():
         raise ConfigError(f"{args.policy} is not a run or policy folder (no config.yaml)")
     policy = load_policy(args.policy)
@@ -274,7 +287,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     if args.video:
         from aerloco.analysis.video import render_rollouts
 
-        print(f"video: {render_rollouts(model, rollouts, Path(args.video))}")
+        print(f"video: {render_rollouts(model, rollouts, Path(args.video), *video_size)}")
         return 0
     return _replay_in_viewer(model, rollouts)
 
@@ -326,6 +339,7 @@ def add_commands(sub) -> None:
     p.add_argument("--speeds", help="several speeds in one video: comma list or start:stop:step")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per speed")
     p.add_argument("--video", metavar="OUT.mp4", help="render offscreen to this file")
+    p.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
     p.set_defaults(func=cmd_play)
     d = sub.add_parser("demo", help="evaluate the shipped Go2 policy over a short sweep and write the report")
     d.add_argument("--policy", help="policy folder (default: policies/go2-aer-seed)")
@@ -334,6 +348,7 @@ def add_commands(sub) -> None:
     d.add_argument("--duration", type=float, default=6.0)
     d.add_argument("--warmup", type=float, default=2.0)
     d.add_argument("--out", default="aerloco-demo")
+    d.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
     d.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
@@ -345,6 +360,7 @@ def add_commands(sub) -> None:
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
     p.add_argument("--video", metavar="OUT.mp4", help="also render env 0 of every speed to this file")
+    p.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
     p.add_argument(
         "--check-tracking",
         type=float,

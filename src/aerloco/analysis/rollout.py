@@ -8,6 +8,7 @@ falls is marked and its later steps are ignored.
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 
 import jax
@@ -17,6 +18,7 @@ import numpy as np
 from aerloco.envs.config import EnvConfig, NoiseConfig
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rewards.terms import energy_reward_of_power
+from aerloco.rl.ppo import deterministic_action
 from aerloco.tasks import TaskConfig, build_env
 
 
@@ -78,8 +80,12 @@ def rollout_speeds(
     env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=r))
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
-    run = jax.jit(lambda key: _run(env, policy, command, steps, key))
-    contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(run(jax.random.PRNGKey(seed)))
+    # Weights and speeds are inputs, not constants baked into the program: policies of one env and
+    # reward config then compile to the same program, which JAX's persistent cache can serve.
+    run = jax.jit(functools.partial(_run, env, steps))
+    contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(
+        run(policy.params, policy.obs_norm, command, jax.random.PRNGKey(seed))
+    )
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
@@ -102,7 +108,8 @@ def rollout_speeds(
     return out, env.robot.total_mass_kg
 
 
-def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
+def _run(env, steps: int, params, obs_norm, command_vx: jax.Array, key: jax.Array):
+    """`steps` control steps of the deterministic policy (`params`, `obs_norm`) at `command_vx` [N]."""
     state = env.reset(key)
     full = jnp.zeros((env.num_envs, 3)).at[:, 0].set(command_vx)
     memory = state.memory._replace(command=full)
@@ -110,7 +117,7 @@ def _run(env, policy, command_vx: jax.Array, steps: int, key: jax.Array):
 
     def body(carry, _):
         state, fell = carry
-        state = env.step(state, policy.act(state.obs))
+        state = env.step(state, deterministic_action(params, obs_norm, state.obs))
         fell = fell | state.terminated
         record = (
             state.memory.foot_contact,

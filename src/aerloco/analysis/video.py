@@ -42,6 +42,9 @@ def render_rollouts(
     import mujoco
 
     m = model.mj_model
+    # The offscreen framebuffer must hold the frame; models ship one of 640 x 480.
+    m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
+    m.vis.global_.offheight = max(m.vis.global_.offheight, height)
     data = mujoco.MjData(m)
     camera = mujoco.MjvCamera()
     camera.type = mujoco.mjtCamera.mjCAMERA_TRACKING
