@@ -23,7 +23,9 @@ from aerloco.tasks import build_env, make_task  # noqa: E402
 from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
 from throughput import bench_ceiling, card_name, profile_train  # noqa: E402
 
-NUM_ENVS = 4
+# The tiny training config of `aerloco train`'s tests (conftest.TINY_TRAIN): the profiled iteration is
+# then the same program as theirs, compiled once for both through the persistent cache.
+NUM_ENVS = 8
 
 
 @pytest.fixture(scope="module")
@@ -31,11 +33,10 @@ def task():
     cfg = apply_overrides(
         make_task("go2-aer", "seed"),
         [
-            "ppo.num_steps_per_env=2",
+            "ppo.num_steps_per_env=4",
             "ppo.num_mini_batches=2",
-            "ppo.num_learning_epochs=1",
-            "ppo.actor_hidden=[8]",
-            "ppo.critic_hidden=[8]",
+            "ppo.actor_hidden=[32]",
+            "ppo.critic_hidden=[32]",
         ],
     )
     return dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=NUM_ENVS))
@@ -63,7 +64,9 @@ def test_adapter_step_matches_env_step(env):
     actions = torch.linspace(-0.5, 0.5, NUM_ENVS * 12).reshape(NUM_ENVS, 12)
     with torch.inference_mode():  # as OnPolicyRunner steps the env
         obs, rewards, dones, extras = vec.step(actions)
-    ref = jax.jit(env.step)(state, jnp.asarray(actions.numpy()))
+    # The adapter's own jitted step (env.step plus the dones) on the saved state: what crosses to torch
+    # must equal it; a separate jax.jit(env.step) would cost CI another ~40 s compile for the same check.
+    ref, _ = vec._step(state, jnp.asarray(actions.numpy()))
     assert obs["policy"].shape == (NUM_ENVS, 48) and obs["critic"].shape == (NUM_ENVS, 56)
     np.testing.assert_allclose(obs["policy"].numpy(), np.asarray(ref.obs), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(obs["critic"].numpy(), np.asarray(ref.critic_obs), rtol=1e-6, atol=1e-6)
@@ -87,9 +90,10 @@ def test_runner_learns_on_adapter(env, task):
     assert runner.logger.writer is None
     after = list(runner.alg.actor.parameters())
     assert any(not torch.equal(a, b) for a, b in zip(before, after, strict=True))
-    # Two env steps from the set episode lengths (the short-episode envs could only have terminated).
+    # Four env steps (ppo.num_steps_per_env) from the set episode lengths (the envs with fewer could
+    # only have terminated and restarted).
     steps = vec.episode_length_buf.numpy()
-    assert np.all((steps == start.numpy() + 2) | (steps <= 2)) and np.any(steps == start.numpy() + 2)
+    assert np.all((steps == start.numpy() + 4) | (steps <= 4)) and np.any(steps == start.numpy() + 4)
 
 
 def test_ceiling_prices_standing_and_moving_apart(env):

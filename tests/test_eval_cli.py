@@ -47,16 +47,17 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
 
 
 def short_eval(policy_dir) -> list[str]:
-    """`aerloco eval` of one env for 1 s at 1 m/s, without --out."""
+    """`aerloco eval` of 2 envs x 1.5 s at each of 0.5 and 1 m/s, without --out: the demo test's
+    rollout, so that all of these share its compiled program."""
     return [
         "eval",
         str(policy_dir),
         "--speeds",
-        "1.0",
+        "0.5,1.0",
         "--num-envs",
-        "1",
+        "2",
         "--duration",
-        "1",
+        "1.5",
         "--warmup",
         "0.5",
     ]

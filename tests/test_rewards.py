@@ -177,6 +177,16 @@ def test_additive_baseline_sums():
     assert float(combine(cfg, terms, 0.02)) == pytest.approx(expected, rel=1e-6)
 
 
+def test_clipped_additive_reward_never_pays_for_ending_an_episode():
+    # tracking 1.0 x 1.0 and lin_vel_z -2.0 x 1.0 (v_z = 1 m/s): sum -1.0, dt 0.02 -> -0.02, floored at 0.
+    terms = {"track_lin_vel_xy_exp": jnp.array([1.0, 1.0]), "lin_vel_z_l2": jnp.array([1.0, 0.25])}
+    weights = {"track_lin_vel_xy_exp": 1.0, "lin_vel_z_l2": -2.0}
+    plain = RewardConfig(weights=weights, composition="additive")
+    clipped = RewardConfig(weights=weights, composition="additive", clip_negative_total=True)
+    np.testing.assert_allclose(combine(plain, terms, 0.02), [-0.02, 0.01], rtol=1e-6)
+    np.testing.assert_allclose(combine(clipped, terms, 0.02), [0.0, 0.01], rtol=1e-6)
+
+
 def test_unknown_term_is_an_error_listing_known_terms():
     with pytest.raises(ValueError, match="unknown reward term.*track_lin_vel_xy_exp"):
         RewardConfig(weights={"track_lin_vel": 1.0})

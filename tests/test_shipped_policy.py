@@ -14,6 +14,7 @@ POLICIES = Path(__file__).resolve().parents[1] / "policies"
 MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-seed": 0.012,
     "go2-aer-paper": 0.030,
+    "go2-aer-seed-sigma150-energy2.5": 0.019,
     "go2-velocity": 0.028,
     "go2-velocity-energy-1e-3": 0.028,
     "go2-velocity-energy-5e-3": 0.036,

@@ -45,3 +45,6 @@ def test_each_robot_gets_its_own_isaac_lab_velocity_weights():
     assert anymal["joint_torques_l2"] == -2.5e-5 and anymal["feet_air_time_sum"] == 0.5
     assert anymal["flat_orientation_l2"] == -5.0 and anymal["track_lin_vel_xy_exp"] == 1.0
     assert anymal["mech_power_l1"] == -1e-3 and "mech_power_l1" not in go2
+    # legged_gym's only_positive_rewards for the ANYmal baseline only (NOTES #17).
+    clipped = {t: make_task(t).reward.clip_negative_total for t in ("go2-velocity", "anymal-c-velocity")}
+    assert clipped == {"go2-velocity": False, "anymal-c-velocity": True}

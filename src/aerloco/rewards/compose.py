@@ -32,6 +32,7 @@ class RewardConfig:
     energy_clip_lin_mps: float = 0.2  # |v_x| floor in the energy scale
     energy_clip_ang_radps: float = 0.2  # |w_z| floor in the energy scale
     soft_joint_limit_factor: float = 1.0  # dof_pos_limits acts outside this fraction of the range
+    clip_negative_total: bool = False  # legged_gym's only_positive_rewards: a step's reward is >= 0
 
     def __post_init__(self) -> None:
         unknown = sorted(set(self.weights) - set(TERMS))
@@ -83,7 +84,8 @@ def combine(cfg: RewardConfig, terms: dict[str, Array], dt_s: float) -> Array:
     """The step reward from unweighted term values.
 
     aer:      dt * (sum_pos w_i r_i) * exp(dt * (sum_aux w_i r_i) / sigma_aux)
-    additive: dt * sum_i w_i r_i
+    additive: dt * sum_i w_i r_i, floored at 0 with `clip_negative_total` (where every step costs more
+              than it earns, ending the episode at once would otherwise be the best policy)
 
     The exponent sees dt-scaled penalties, as in both reference codes, so sigma_aux keeps their
     meaning: the official code's sigma_rew_neg = 0.02 = dt gives exp(sum w_i p_i); the tutorial's 0.2 is
@@ -91,7 +93,8 @@ def combine(cfg: RewardConfig, terms: dict[str, Array], dt_s: float) -> Array:
     """
     weighted = {n: cfg.weights[n] * v for n, v in terms.items()}
     if cfg.composition == "additive":
-        return dt_s * sum(weighted.values())
+        total = dt_s * sum(weighted.values(), start=jnp.zeros(()))
+        return jnp.maximum(total, 0.0) if cfg.clip_negative_total else total
     pos_names, neg_names = split_terms({n: cfg.weights[n] for n in terms})
     positive = sum((weighted[n] for n in pos_names), start=jnp.zeros(()))
     negative = sum((weighted[n] for n in neg_names), start=jnp.zeros(()))

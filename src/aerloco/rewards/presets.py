@@ -64,16 +64,21 @@ def velocity_anymal_c(energy_weight_per_w: float = 0.0) -> RewardConfig:
     """Isaac Lab's flat ANYmal C velocity reward: its base velocity weights with the flat overrides.
 
     The Go2's torque weight (-2e-4 per N^2 m^2) is 8x Isaac Lab's ANYmal value; on ANYmal's ~80 N m
-    joints it outweighs the tracking terms, and the policy learns to end its episodes at once.
+    joints it outweighs the tracking terms, and the policy learns to end its episodes at once. With
+    these weights it still did (mean episode 0.21 s after 18 M steps, `benchmarks/NOTES.md` #17): the
+    first steps after a reset cost more than tracking pays. So the step reward is floored at 0 as in
+    legged_gym (`only_positive_rewards`), whose PD setting this robot's spec follows.
     """
-    return _additive(ANYMAL_C_VELOCITY_WEIGHTS, energy_weight_per_w)
+    return _additive(ANYMAL_C_VELOCITY_WEIGHTS, energy_weight_per_w, clip_negative_total=True)
 
 
-def _additive(weights: dict[str, float], energy_weight_per_w: float) -> RewardConfig:
+def _additive(
+    weights: dict[str, float], energy_weight_per_w: float, clip_negative_total: bool = False
+) -> RewardConfig:
     weights = dict(weights)
     if energy_weight_per_w:
         weights["mech_power_l1"] = energy_weight_per_w
-    return RewardConfig(weights=weights, composition="additive")
+    return RewardConfig(weights=weights, composition="additive", clip_negative_total=clip_negative_total)
 
 
 GO2_VELOCITY_WEIGHTS = {
