@@ -34,23 +34,18 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
+    from aerloco.tasks import make_task
 
     policy = load_policy(POLICIES / name)
     # Actions do not depend on the reward; one scoring reward per robot lets all its policies share one
     # compiled rollout (a cold compile costs ~40 s of CI's 2 cores).
-    scoring = _first_task_of_robot(policy.cfg.robot).reward
+    scoring = make_task(f"{policy.cfg.robot}-aer").reward
     (r,), mass = rollout_speeds(policy, [1.0], envs_per_speed=2, duration_s=4.0, reward=scoring)
     result = speed_result_from_rollout(
         r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s=2.0
     )
     # 2 envs x 2 s here against 32 x 16 s when measured: a wide margin, yet a policy that stands fails.
     assert result.survival == 1.0 and result.tracking_error < 0.15, (result, MEASURED_ERROR_AT_1_MPS[name])
-
-
-def _first_task_of_robot(robot: str):
-    from aerloco.tasks import TASKS, make_task
-
-    return make_task(next(name for name, spec in sorted(TASKS.items()) if spec[0] == robot))
 
 
 @pytest.mark.parametrize("name", SHIPPED)

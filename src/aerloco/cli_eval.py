@@ -332,6 +332,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return cmd_eval(args)
 
 
+def _add_video_size(parser) -> None:
+    parser.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
+
+
 def add_commands(sub) -> None:
     p = sub.add_parser("play", help="roll a policy at fixed speeds: a video or a viewer window")
     p.add_argument("policy", metavar="RUN_OR_POLICY")
@@ -339,7 +343,7 @@ def add_commands(sub) -> None:
     p.add_argument("--speeds", help="several speeds in one video: comma list or start:stop:step")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per speed")
     p.add_argument("--video", metavar="OUT.mp4", help="render offscreen to this file")
-    p.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
+    _add_video_size(p)
     p.set_defaults(func=cmd_play)
     d = sub.add_parser("demo", help="evaluate the shipped Go2 policy over a short sweep and write the report")
     d.add_argument("--policy", help="policy folder (default: policies/go2-aer-seed)")
@@ -348,7 +352,7 @@ def add_commands(sub) -> None:
     d.add_argument("--duration", type=float, default=6.0)
     d.add_argument("--warmup", type=float, default=2.0)
     d.add_argument("--out", default="aerloco-demo")
-    d.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
+    _add_video_size(d)
     d.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
@@ -360,7 +364,7 @@ def add_commands(sub) -> None:
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
     p.add_argument("--video", metavar="OUT.mp4", help="also render env 0 of every speed to this file")
-    p.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
+    _add_video_size(p)
     p.add_argument(
         "--check-tracking",
         type=float,
