@@ -16,6 +16,10 @@ CASES = [
     (["train", "--set", "ppo.learning_rate=fast"], "ppo.learning_rate must be float, got 'fast'"),
     (["train", "--set", "reward.weights.flying=1.0"], "unknown reward term(s) ['flying']"),
     (["train", "--set", "env.commands.lin_vel_x_mps=[2, 1]"], "low <= high"),
+    (
+        ["train", "--set", "env.commands.slow_forward_fraction=1.5"],
+        "commands.slow_forward_fraction must be in [0, 1], got 1.5",
+    ),
     (["train", "--set", "seed"], "override 'seed' is not key=value"),
     (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
     (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),

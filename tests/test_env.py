@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
-from aerloco.envs.commands import widen_ranges
-from aerloco.envs.config import CurriculumConfig, EnvConfig
+from aerloco.envs.commands import sample_command, widen_ranges
+from aerloco.envs.config import CommandConfig, CurriculumConfig, EnvConfig
 from aerloco.envs.locomotion import LocomotionEnv
 from aerloco.rewards.presets import aer_seed
 from aerloco.robots import GO2, PhysicsConfig, build_model
@@ -135,6 +135,21 @@ def test_curriculum_widens_and_clamps():
     )
     off = CurriculumConfig(enabled=False)
     assert bool((widen_ranges(ranges, 3.0, 3.0, off) == ranges).all())
+
+
+def test_slow_forward_share_of_commands():
+    ranges = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
+    cfg = CommandConfig(standing_fraction=0.0, slow_forward_fraction=0.25, slow_forward_max_mps=0.8)
+    keys = jax.random.split(jax.random.PRNGKey(0), 8000)
+    cmd = np.asarray(jax.vmap(lambda k: sample_command(k, ranges, cfg))(keys))
+    slow = (cmd[:, 1] == 0.0) & (cmd[:, 2] == 0.0)  # a uniform draw is never exactly 0 on both axes
+    # Binomial(8000, 0.25): standard deviation 39 commands, so +-0.02 is four of them.
+    assert abs(slow.mean() - 0.25) < 0.02
+    assert cmd[slow, 0].min() >= 0.0 and cmd[slow, 0].max() <= 0.8
+    assert cmd[~slow, 0].max() > 2.5  # the rest still spans the ranges
+    none = CommandConfig(standing_fraction=0.0)
+    uniform = np.asarray(jax.vmap(lambda k: sample_command(k, ranges, none))(keys[:500]))
+    assert not ((uniform[:, 1] == 0.0) & (uniform[:, 2] == 0.0)).any()
 
 
 def test_step_keeps_the_state_types_of_reset(env, step):

@@ -44,7 +44,10 @@ def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConf
         env,
         num_envs=num_envs,
         episode_length_s=duration_s + 10.0,  # no time-out inside the window
-        commands=dataclasses.replace(env.commands, resample_time_s=duration_s + 10.0, standing_fraction=0.0),
+        # The commands are set per speed; no sampling share may change the compiled program.
+        commands=dataclasses.replace(
+            env.commands, resample_time_s=duration_s + 10.0, standing_fraction=0.0, slow_forward_fraction=0.0
+        ),
         curriculum=dataclasses.replace(env.curriculum, enabled=False),
         noise=NoiseConfig(enabled=False),
         randomization=dataclasses.replace(

@@ -14,12 +14,18 @@ def initial_ranges(cfg: CommandConfig) -> jax.Array:
     return jnp.array([cfg.lin_vel_x_mps, cfg.lin_vel_y_mps, cfg.ang_vel_z_radps], dtype=jnp.float32)
 
 
-def sample_command(key: jax.Array, ranges: jax.Array, standing_fraction: float) -> jax.Array:
-    """[3] command drawn uniformly from `ranges` [3, 2], or zero with probability `standing_fraction`."""
-    k_u, k_s = jax.random.split(key)
+def sample_command(key: jax.Array, ranges: jax.Array, cfg: CommandConfig) -> jax.Array:
+    """[3] command (v_x, v_y in m/s, w_z in rad/s).
+
+    Zero with probability `cfg.standing_fraction`; otherwise, with probability
+    `cfg.slow_forward_fraction`, (U(0, slow_forward_max_mps), 0, 0); otherwise uniform in `ranges` [3, 2].
+    """
+    k_u, k_s, k_f, k_v = jax.random.split(key, 4)
     u = jax.random.uniform(k_u, (3,))
     command = ranges[:, 0] + u * (ranges[:, 1] - ranges[:, 0])
-    return jnp.where(jax.random.uniform(k_s) < standing_fraction, jnp.zeros(3), command)
+    slow = jnp.array([cfg.slow_forward_max_mps * jax.random.uniform(k_v), 0.0, 0.0])
+    command = jnp.where(jax.random.uniform(k_f) < cfg.slow_forward_fraction, slow, command)
+    return jnp.where(jax.random.uniform(k_s) < cfg.standing_fraction, jnp.zeros(3), command)
 
 
 def widen_ranges(

@@ -17,6 +17,10 @@ class CommandConfig:
     lin_vel_y_mps: tuple[float, float] = (-1.0, 1.0)
     ang_vel_z_radps: tuple[float, float] = (-1.0, 1.0)
     standing_fraction: float = 0.02  # share of envs given a zero command
+    # Share of the other commands that are straight ahead at a low speed, v_x ~ U(0, slow_forward_max_mps)
+    # with v_y = w_z = 0: the uniform ranges, once widened, rarely ask for a slow straight walk.
+    slow_forward_fraction: float = 0.0
+    slow_forward_max_mps: float = 1.0
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -88,6 +92,14 @@ class EnvConfig:
         }.items():
             if lo > hi:
                 raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
+        for name, share in {
+            "commands.standing_fraction": c.standing_fraction,
+            "commands.slow_forward_fraction": c.slow_forward_fraction,
+        }.items():
+            if not 0.0 <= share <= 1.0:
+                raise ValueError(f"{name} must be in [0, 1], got {share}")
+        if c.slow_forward_max_mps <= 0:
+            raise ValueError(f"commands.slow_forward_max_mps must be > 0, got {c.slow_forward_max_mps}")
 
     @property
     def control_dt_s(self) -> float:

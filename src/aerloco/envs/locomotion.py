@@ -145,7 +145,7 @@ class LocomotionEnv:
         j, f = self.action_size, len(self.robot.foot_geom_ids)
         memory = Memory(
             key=keys[3],
-            command=commands.sample_command(keys[4], ranges, self.cfg.commands.standing_fraction),
+            command=commands.sample_command(keys[4], ranges, self.cfg.commands),
             command_timer=jnp.int32(round(self.cfg.commands.resample_time_s / self.dt)),
             step_count=jnp.int32(0),
             last_action=jnp.zeros(j),
@@ -286,7 +286,7 @@ class LocomotionEnv:
     ) -> Memory:
         key, k_cmd = jax.random.split(memory.key)
         resample = memory.command_timer <= 1
-        new_cmd = commands.sample_command(k_cmd, ranges, self.cfg.commands.standing_fraction)
+        new_cmd = commands.sample_command(k_cmd, ranges, self.cfg.commands)
         period = jnp.int32(round(self.cfg.commands.resample_time_s / self.dt))
         push_period = jnp.int32(round(self.cfg.randomization.push_interval_s / self.dt))
         return memory._replace(
