@@ -66,7 +66,8 @@ def test_adapter_step_matches_env_step(env):
         obs, rewards, dones, extras = vec.step(actions)
     # The adapter's own jitted step (env.step plus the dones) on the saved state: what crosses to torch
     # must equal it; a separate jax.jit(env.step) would cost CI another ~40 s compile for the same check.
-    ref, _ = vec._step(state, jnp.asarray(actions.numpy()))
+    # The action committed to the device as the adapter's is: an uncommitted one compiles again.
+    ref, _ = vec._step(state, jax.device_put(jnp.asarray(actions.numpy()), vec.jax_device))
     assert obs["policy"].shape == (NUM_ENVS, 48) and obs["critic"].shape == (NUM_ENVS, 56)
     np.testing.assert_allclose(obs["policy"].numpy(), np.asarray(ref.obs), rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(obs["critic"].numpy(), np.asarray(ref.critic_obs), rtol=1e-6, atol=1e-6)

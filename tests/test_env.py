@@ -22,7 +22,10 @@ def env(go2_model):
 
 @pytest.fixture(scope="module")
 def step(env):
-    return jax.jit(env.step)
+    # An eager reset's arrays are uncommitted, a jitted step's are committed to the device: the same
+    # shapes under two argument shardings compile twice (30 s each here). Commit both inputs.
+    jitted, device = jax.jit(env.step), jax.devices()[0]
+    return lambda state, action: jitted(*jax.device_put((state, action), device))
 
 
 def test_mjx_step_matches_mujoco_c():

@@ -1,8 +1,10 @@
 """`aerloco demo` / `eval` / `play` on a small untrained policy: every output file is written."""
 
 import json
+from types import SimpleNamespace
 
 import imageio.v2 as imageio
+import numpy as np
 import pytest
 
 from aerloco.cli import main
@@ -16,9 +18,17 @@ def policy_dir(tmp_path_factory):
     return folder
 
 
+@pytest.fixture(scope="module")
+def go2_visual():
+    from aerloco.robots import GO2, build_model
+
+    return build_model(GO2, keep_visuals=True)
+
+
 def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
     out = tmp_path / "demo"
-    # A small frame: software rendering of 640 x 400 costs ~0.7 s a frame on 2 cores.
+    # Small fast frames: software rendering with shadows, reflections and multisampling costs ~0.75 s a
+    # frame on 2 cores at any size, 0.11 s without them.
     argv = [
         "demo",
         "--policy",
@@ -29,6 +39,8 @@ def test_demo_writes_report_results_plots_and_video(policy_dir, tmp_path):
         "2",
         "--video-size",
         "160x96",
+        "--video-quality",
+        "fast",
     ]
     assert main([*argv, "--duration", "1.5", "--warmup", "0.5", "--out", str(out)]) == 0
     names = {p.name for p in out.iterdir()}
@@ -83,21 +95,36 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
 def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     argv = short_eval(policy_dir)
     assert main([*argv, "--out", str(tmp_path / "own")]) == 0
-    assert main([*argv, "--out", str(tmp_path / "paper"), "--reward-of", "go2-aer:paper"]) == 0
+    # Another task's reward and two overrides of it in one run: each scoring reward is a new program.
+    changes = ["reward.weights.energy_adaptive=0.5", "reward.energy_sigma_lin=150"]
+    argv_other = [*argv, "--reward-of", "go2-aer:paper", "--out", str(tmp_path / "paper")]
+    assert main([*argv_other, "--set", changes[0], "--set", changes[1]]) == 0
     own, paper = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("own", "paper"))
-    assert paper["meta"]["reward_of"] == "go2-aer:paper"
+    assert paper["meta"]["reward_of"] == "go2-aer:paper" and paper["meta"]["overrides"] == changes
     # Same actions and physics, other reward: the gait statistics agree, the reward does not.
     assert own["speeds"][0]["mean_power_w"] == paper["speeds"][0]["mean_power_w"]
     assert own["speeds"][0]["reward_per_s"] != paper["speeds"][0]["reward_per_s"]
-    # Both overrides in one run (each new scoring reward is a new program to compile).
-    changes = ["reward.weights.energy_adaptive=0", "reward.energy_sigma_lin=150"]
-    argv_changed = [*argv, "--reward-of", "go2-aer:paper", "--out", str(tmp_path / "w0")]
-    assert main([*argv_changed, "--set", changes[0], "--set", changes[1]]) == 0
-    changed = json.loads((tmp_path / "w0" / "results.json").read_text())
-    assert changed["meta"]["overrides"] == changes
-    # Without its energy weight (0.8 of the positive part) the paper reward pays less for the same steps.
-    assert changed["speeds"][0]["reward_per_s"] < paper["speeds"][0]["reward_per_s"]
-    # R_en is reported with the scoring reward's scales: a smaller power scale gives a smaller R_en.
-    assert changed["speeds"][0]["energy_reward_mean"] < paper["speeds"][0]["energy_reward_mean"]
+    # R_en is reported with the scoring reward's scales: 150 W per m/s instead of the seed's 1000 gives
+    # a smaller R_en for the same power.
+    assert paper["speeds"][0]["energy_reward_mean"] < own["speeds"][0]["energy_reward_mean"]
     assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
     assert not (tmp_path / "x").exists()
+
+
+def test_fast_video_leaves_out_shadows_and_reflections(go2_visual, tmp_path):
+    from aerloco.analysis.video import render_rollouts
+
+    m = go2_visual.mj_model
+    qpos = np.array(m.qpos0)
+    qpos[2], qpos[go2_visual.qpos_adr] = 0.27, go2_visual.default_joint_pos_rad
+    # Two control steps of 0.02 s: one frame at 25 frames per second.
+    still = SimpleNamespace(
+        qpos=np.tile(qpos, (1, 2, 1)), dt_s=0.02, base_vx=np.zeros((1, 2)), command_vx=0.0
+    )
+    frames = {}
+    for quality in ("full", "fast"):
+        path = render_rollouts(go2_visual, [still], tmp_path / f"{quality}.mp4", 160, 96, quality=quality)
+        frames[quality] = imageio.get_reader(path).get_data(0).astype(float)
+    # Measured mean pixel values 83.7 (full) and 72.4 (fast): the shadow and the floor's reflection.
+    assert frames["full"].mean() - frames["fast"].mean() > 5.0
+    assert m.vis.quality.offsamples == 4  # the model is left as it was

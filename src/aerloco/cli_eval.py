@@ -207,7 +207,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
             diagrams.append((png, f"Footfalls: {title}"))
         _print_table(console, name, results, args.check_tracking)
         if args.video and len(folders) == 1:
-            _write_video(cfg, rollouts, Path(args.video), video_size, console)
+            _write_video(cfg, rollouts, Path(args.video), video_size, args.video_quality, console)
     report = write_report(out, by_policy, title="aerloco evaluation", extra_figures=diagrams)
     console.print(f"report: {report}")
     if args.check_tracking is not None:
@@ -233,11 +233,11 @@ def _visual_model(cfg):
     return build_model(ROBOTS[cfg.robot], cfg.env.physics, keep_visuals=True)
 
 
-def _write_video(cfg, rollouts, path: Path, size: tuple[int, int], console) -> None:
+def _write_video(cfg, rollouts, path: Path, size: tuple[int, int], quality: str, console) -> None:
     from aerloco.analysis.video import render_rollouts
 
     try:
-        render_rollouts(_visual_model(cfg), rollouts, path, *size)
+        render_rollouts(_visual_model(cfg), rollouts, path, *size, quality=quality)
         console.print(f"video: {path}")
     except Exception as err:  # no OpenGL here: the report is still complete without the video
         console.print(
@@ -287,7 +287,8 @@ def cmd_play(args: argparse.Namespace) -> int:
     if args.video:
         from aerloco.analysis.video import render_rollouts
 
-        print(f"video: {render_rollouts(model, rollouts, Path(args.video), *video_size)}")
+        path = render_rollouts(model, rollouts, Path(args.video), *video_size, quality=args.video_quality)
+        print(f"video: {path}")
         return 0
     return _replay_in_viewer(model, rollouts)
 
@@ -332,8 +333,16 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return cmd_eval(args)
 
 
-def _add_video_size(parser) -> None:
+def _add_video_options(parser) -> None:
+    from aerloco.analysis.video import QUALITIES
+
     parser.add_argument("--video-size", default="640x400", metavar="WxH", help="video frame size in pixels")
+    parser.add_argument(
+        "--video-quality",
+        choices=QUALITIES,
+        default="full",
+        help="fast: no shadows, reflections or multisampling (~7x faster in software rendering)",
+    )
 
 
 def add_commands(sub) -> None:
@@ -343,7 +352,7 @@ def add_commands(sub) -> None:
     p.add_argument("--speeds", help="several speeds in one video: comma list or start:stop:step")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per speed")
     p.add_argument("--video", metavar="OUT.mp4", help="render offscreen to this file")
-    _add_video_size(p)
+    _add_video_options(p)
     p.set_defaults(func=cmd_play)
     d = sub.add_parser("demo", help="evaluate the shipped Go2 policy over a short sweep and write the report")
     d.add_argument("--policy", help="policy folder (default: policies/go2-aer-seed)")
@@ -352,7 +361,7 @@ def add_commands(sub) -> None:
     d.add_argument("--duration", type=float, default=6.0)
     d.add_argument("--warmup", type=float, default=2.0)
     d.add_argument("--out", default="aerloco-demo")
-    _add_video_size(d)
+    _add_video_options(d)
     d.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
@@ -364,7 +373,7 @@ def add_commands(sub) -> None:
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
     p.add_argument("--video", metavar="OUT.mp4", help="also render env 0 of every speed to this file")
-    _add_video_size(p)
+    _add_video_options(p)
     p.add_argument(
         "--check-tracking",
         type=float,

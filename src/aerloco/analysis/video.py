@@ -31,16 +31,45 @@ def _overlay(frame: np.ndarray, text: str) -> np.ndarray:
     return np.asarray(img)
 
 
+QUALITIES = ("full", "fast")
+
+
+def _renderer(m, width: int, height: int, quality: str):
+    import mujoco
+
+    samples = m.vis.quality.offsamples
+    if quality == "fast":
+        m.vis.quality.offsamples = 0
+    try:
+        renderer = mujoco.Renderer(m, height, width)
+    finally:
+        m.vis.quality.offsamples = samples  # read when the context is made; the caller's model is unchanged
+    if quality == "fast":
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        renderer.scene.flags[mujoco.mjtRndFlag.mjRND_REFLECTION] = 0
+    return renderer
+
+
 def render_rollouts(
-    model, rollouts, path: Path, width: int = 640, height: int = 400, env_index: int = 0
+    model,
+    rollouts,
+    path: Path,
+    width: int = 640,
+    height: int = 400,
+    env_index: int = 0,
+    quality: str = "full",
 ) -> Path:
     """Writes one MP4 of env `env_index` of each rollout, one after another.
 
-    Args: model: a `RobotModel` built with `keep_visuals=True`; rollouts: `SpeedRollout`s with `qpos`.
+    Args: model: a `RobotModel` built with `keep_visuals=True`; rollouts: `SpeedRollout`s with `qpos`;
+    quality: "full" (the model's shadows, floor reflection and 4x multisampling) or "fast" (none of
+    them: software rendering measured 0.11 s a frame instead of 0.75 s at 160 x 96 on 2 cores).
     """
     import imageio.v2 as imageio
     import mujoco
 
+    if quality not in QUALITIES:
+        raise ValueError(f"video quality {quality!r} not in {QUALITIES}")
     m = model.mj_model
     # The offscreen framebuffer must hold the frame; models ship one of 640 x 480.
     m.vis.global_.offwidth = max(m.vis.global_.offwidth, width)
@@ -51,7 +80,7 @@ def render_rollouts(
     camera.trackbodyid = model.base_body_id
     camera.distance, camera.elevation, camera.azimuth = 1.6, -15.0, 120.0
     step = max(1, round(1.0 / (FPS * rollouts[0].dt_s)))
-    with mujoco.Renderer(m, height, width) as renderer, imageio.get_writer(path, fps=FPS) as writer:
+    with _renderer(m, width, height, quality) as renderer, imageio.get_writer(path, fps=FPS) as writer:
         for r in rollouts:
             for t in range(0, r.qpos.shape[1], step):
                 data.qpos[:] = r.qpos[env_index, t]
