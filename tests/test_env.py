@@ -16,8 +16,8 @@ from aerloco.robots import GO2, PhysicsConfig, build_model
 
 @pytest.fixture(scope="module")
 def env(go2_model):
-    # 0.2 s episodes (10 control steps) so that time-outs happen within the test.
-    return LocomotionEnv(go2_model, EnvConfig(num_envs=4, episode_length_s=0.2), aer_seed())
+    # 2 s episodes (100 control steps): long enough to stand, short enough to time out within a test.
+    return LocomotionEnv(go2_model, EnvConfig(num_envs=4, episode_length_s=2.0), aer_seed())
 
 
 @pytest.fixture(scope="module")
@@ -48,19 +48,19 @@ def test_mjx_step_matches_mujoco_c():
     np.testing.assert_allclose(np.asarray(dx.qvel), d.qvel, atol=2e-2)
 
 
-def test_zero_action_stands_for_two_seconds(go2_model):
-    env = LocomotionEnv(go2_model, EnvConfig(num_envs=2), aer_seed())
-    state = jax.jit(env.reset)(jax.random.PRNGKey(0))
-    run = jax.jit(
-        lambda s: jax.lax.scan(
-            lambda s, _: (env.step(s, jnp.zeros((2, 12))), s.data.qpos[:, 2]), s, None, 100
-        )
-    )
-    state, heights = run(state)
-    assert not bool(state.terminated.any())
-    assert float(heights.min()) > 0.2  # standing height is ~0.27 m
-    assert state.obs.shape == (2, 48) and state.critic_obs.shape == (2, 56)
+def test_zero_action_stands_until_the_time_out(env, step):
+    state = env.reset(jax.random.PRNGKey(0))
+    heights = []
+    for _ in range(99):
+        state = step(state, jnp.zeros((4, 12)))
+        assert not bool(state.terminated.any() or state.time_out.any())
+        heights.append(float(state.data.qpos[:, 2].min()))
+    assert min(heights) > 0.2  # standing height is ~0.27 m
+    assert state.obs.shape == (4, 48) and state.critic_obs.shape == (4, 56)
     np.testing.assert_allclose(np.asarray(state.memory.foot_contact), 1.0)
+    state = step(state, jnp.zeros((4, 12)))
+    assert bool(state.time_out.all()) and not bool(state.terminated.any())
+    assert int(state.memory.step_count.max()) == 0  # all were reset
 
 
 def test_flipped_robot_terminates_and_is_reset(env, step):
@@ -72,15 +72,6 @@ def test_flipped_robot_terminates_and_is_reset(env, step):
     assert state.terminated.tolist() == [True, False, False, False]
     assert not bool(state.time_out.any())
     assert float(state.data.qpos[0, 2]) > 0.2 and int(state.memory.step_count[0]) == 0
-
-
-def test_time_outs_are_flagged_apart_from_failures(env, step):
-    state = env.reset(jax.random.PRNGKey(2))
-    for i in range(10):
-        state = step(state, jnp.zeros((4, 12)))
-        assert bool(state.time_out.all()) == (i == 9)
-    assert not bool(state.terminated.any())
-    assert int(state.memory.step_count.max()) == 0  # all were reset
 
 
 def test_nonfinite_env_is_reset_and_counted(env, step):
@@ -144,14 +135,14 @@ def test_slow_forward_share_of_commands():
     ranges = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
     cfg = CommandConfig(standing_fraction=0.0, slow_forward_fraction=0.25, slow_forward_max_mps=0.8)
     keys = jax.random.split(jax.random.PRNGKey(0), 8000)
-    cmd = np.asarray(jax.vmap(lambda k: sample_command(k, ranges, cfg))(keys))
+    cmd = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, cfg)))(keys))
     slow = (cmd[:, 1] == 0.0) & (cmd[:, 2] == 0.0)  # a uniform draw is never exactly 0 on both axes
     # Binomial(8000, 0.25): standard deviation 39 commands, so +-0.02 is four of them.
     assert abs(slow.mean() - 0.25) < 0.02
     assert cmd[slow, 0].min() >= 0.0 and cmd[slow, 0].max() <= 0.8
     assert cmd[~slow, 0].max() > 2.5  # the rest still spans the ranges
     none = CommandConfig(standing_fraction=0.0)
-    uniform = np.asarray(jax.vmap(lambda k: sample_command(k, ranges, none))(keys[:500]))
+    uniform = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, none)))(keys[:500]))
     assert not ((uniform[:, 1] == 0.0) & (uniform[:, 2] == 0.0)).any()
 
 

@@ -1,26 +1,37 @@
-"""Every registered task builds, resets and steps without non-finite values (one small batch each)."""
+"""Every registered task builds, resets and steps without non-finite values; overrides and presets."""
 
-import dataclasses
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 import pytest
 
+from aerloco.analysis.rollout import rollout_speeds
 from aerloco.config import apply_overrides, valid_keys
-from aerloco.tasks import TASKS, build_env, make_task
+from aerloco.envs.observations import critic_size, policy_size
+from aerloco.policy import Policy
+from aerloco.rl.networks import init_params
+from aerloco.rl.normalizer import normalizer_init
+from aerloco.robots import ROBOTS
+from aerloco.tasks import TASKS, make_task
 
 
 @pytest.mark.parametrize("task", sorted(TASKS))
-def test_task_steps_without_nans(task):
+def test_task_stands_four_seconds_under_zero_actions(task):
     cfg = make_task(task)
-    env = build_env(dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, num_envs=2)))
-    state = env.reset(jax.random.PRNGKey(0))
-    state = jax.jit(env.step)(state, 0.3 * jnp.ones((2, env.action_size)))
-    assert state.obs.shape == (2, 48) and state.critic_obs.shape == (2, 56)
-    for leaf in (state.obs, state.critic_obs, state.reward, *state.metrics.values()):
-        assert bool(jnp.isfinite(leaf).all())
-    assert not bool(state.terminated.any())
-    assert env.robot.total_mass_kg > 10.0
+    robot = ROBOTS[cfg.robot]
+    obs, critic = policy_size(12), critic_size(12, len(robot.foot_geoms))
+    params = init_params(jax.random.PRNGKey(0), obs, critic, 12, cfg.ppo.actor_hidden, cfg.ppo.critic_hidden)
+    zero = Policy(cfg, jax.tree.map(jnp.zeros_like, params), normalizer_init(obs), Path(task), 0)
+    # The shipped-policy test's rollout (2 envs x 4 s at 1 m/s, same network sizes): an AER task's
+    # program is the one compiled there, served by the persistent cache; a velocity task adds its reward.
+    (r,), mass = rollout_speeds(zero, [1.0], envs_per_speed=2, duration_s=4.0)
+    assert r.qpos.shape == (2, 200, 19) and mass > 10.0
+    for name in ("qpos", "base_vx", "mech_power_w", "reward", "energy_reward"):
+        assert np.isfinite(getattr(r, name)).all(), name
+    assert not r.fell.any() and r.contacts[:, -1].all()  # all four feet down at the end
+    assert (r.reward > 0).any()
 
 
 def test_overrides_reach_nested_fields_and_keep_types():
