@@ -28,6 +28,9 @@ CASES = [
     (["eval", "x", "--speeds", "0.5,9"], "--speeds [9.0] outside the allowed range [-5.0, 5.0] m/s"),
     (["eval", "x", "--speeds", "1:0.5:-1"], "is not a comma list (0.5,1.0) or start:stop:step"),
     (["eval", "x", "--num-envs", "0"], "--num-envs must be > 0, got 0"),
+    (["eval", "x", "--num-envs", "abc"], "eval: argument --num-envs: invalid int value: 'abc'"),
+    (["play", "x", "--video-quality", "best"], "argument --video-quality: invalid choice: 'best'"),
+    (["fly"], "argument command: invalid choice: 'fly'"),
     (["eval", "x", "--video-size", "big"], "--video-size 'big' is not WIDTHxHEIGHT in pixels"),
     (["play", "x", "--video-size", "8x8"], "--video-size '8x8': width and height must be 16 to 4096"),
     (

@@ -87,8 +87,19 @@ def _add_train(sub) -> None:
     p.set_defaults(func=cmd_train)
 
 
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse's own errors as one line too: it would print the whole usage block before them."""
+
+    def error(self, message: str):
+        raise _UsageError(f"{self.prog.removeprefix('aerloco ')}: {message}")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="aerloco", description=__doc__.splitlines()[0])
+    parser = _Parser(prog="aerloco", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     _add_train(sub)
     cli_eval.add_commands(sub)
@@ -99,8 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.WARNING, format="%(message)s")
     logging.getLogger("aerloco").setLevel(logging.INFO)
-    parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except _UsageError as err:
+        print(f"aerloco: error: {err}", file=sys.stderr)
+        return 2
     if args.command in ("play", "demo"):
         from aerloco.analysis.video import choose_gl_backend
 
