@@ -27,6 +27,11 @@ TINY_TRAIN = [
 ]  # fmt: skip
 
 
+# The shipped-policy test's rollout: one speed, 2 envs x 4 s. Tests that roll a policy of a task's
+# default config this way share its compiled program (served by the persistent cache).
+SHIPPED_ROLLOUT = {"speeds": [1.0], "envs_per_speed": 2, "duration_s": 4.0}
+
+
 @pytest.fixture(scope="session")
 def go2_model():
     from aerloco.robots import GO2, build_model

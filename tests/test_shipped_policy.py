@@ -7,6 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import SHIPPED_ROLLOUT
+
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
 
@@ -40,7 +42,7 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
     # Actions do not depend on the reward; one scoring reward per robot lets all its policies share one
     # compiled rollout (a cold compile costs ~40 s of CI's 2 cores).
     scoring = make_task(f"{policy.cfg.robot}-aer").reward
-    (r,), mass = rollout_speeds(policy, [1.0], envs_per_speed=2, duration_s=4.0, reward=scoring)
+    (r,), mass = rollout_speeds(policy, **SHIPPED_ROLLOUT, reward=scoring)
     result = speed_result_from_rollout(
         r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s=2.0
     )

@@ -11,22 +11,20 @@ from aerloco.analysis.rollout import rollout_speeds
 from aerloco.config import apply_overrides, valid_keys
 from aerloco.envs.observations import critic_size, policy_size
 from aerloco.policy import Policy
-from aerloco.rl.networks import init_params
-from aerloco.rl.normalizer import normalizer_init
+from aerloco.policy import _template as policy_template
 from aerloco.robots import ROBOTS
 from aerloco.tasks import TASKS, make_task
+from conftest import SHIPPED_ROLLOUT
 
 
 @pytest.mark.parametrize("task", sorted(TASKS))
 def test_task_stands_four_seconds_under_zero_actions(task):
     cfg = make_task(task)
-    robot = ROBOTS[cfg.robot]
-    obs, critic = policy_size(12), critic_size(12, len(robot.foot_geoms))
-    params = init_params(jax.random.PRNGKey(0), obs, critic, 12, cfg.ppo.actor_hidden, cfg.ppo.critic_hidden)
-    zero = Policy(cfg, jax.tree.map(jnp.zeros_like, params), normalizer_init(obs), Path(task), 0)
-    # The shipped-policy test's rollout (2 envs x 4 s at 1 m/s, same network sizes): an AER task's
-    # program is the one compiled there, served by the persistent cache; a velocity task adds its reward.
-    (r,), mass = rollout_speeds(zero, [1.0], envs_per_speed=2, duration_s=4.0)
+    critic = critic_size(12, len(ROBOTS[cfg.robot].foot_geoms))
+    saved = policy_template(cfg, policy_size(12), critic, 12)  # what load_policy fills from a file
+    zero = Policy(cfg, jax.tree.map(jnp.zeros_like, saved["params"]), saved["obs_norm"], Path(task), 0)
+    # An AER task's rollout is then the shipped-policy test's program; a velocity task adds its reward.
+    (r,), mass = rollout_speeds(zero, **SHIPPED_ROLLOUT)
     assert r.qpos.shape == (2, 200, 19) and mass > 10.0
     for name in ("qpos", "base_vx", "mech_power_w", "reward", "energy_reward"):
         assert np.isfinite(getattr(r, name)).all(), name
