@@ -10,7 +10,8 @@ from mujoco import mjx
 from aerloco.envs.commands import sample_command, widen_ranges
 from aerloco.envs.config import CommandConfig, CurriculumConfig, EnvConfig
 from aerloco.envs.locomotion import LocomotionEnv
-from aerloco.rewards.presets import aer_seed
+from aerloco.rewards.compose import split_terms
+from aerloco.rewards.presets import aer_seed, velocity
 from aerloco.robots import GO2, PhysicsConfig, build_model
 
 
@@ -115,6 +116,31 @@ def test_reward_metrics_cover_every_term(env, step):
         assert f"reward/{name}" in state.metrics
     # The energy contribution is dt * 0.5 * R_en with R_en in (0, 1].
     assert 0.0 < float(state.metrics["reward/energy_adaptive"].min()) <= 0.02 * 0.5
+
+
+def test_one_compiled_step_serves_every_reward_config(env, step, go2_model):
+    zero = jnp.zeros((4, 12))
+    seed = step(env.reset(jax.random.PRNGKey(6)), zero)
+    other = step(env.reset(jax.random.PRNGKey(6), velocity(-1e-3).params()), zero)
+    np.testing.assert_array_equal(seed.data.qpos, other.data.qpos)
+
+    def contributions(state, names):
+        return sum(np.asarray(state.metrics[f"reward/{n}"]) for n in names)
+
+    # Additive: the step reward is the sum of the logged dt * w_i * r_i of its terms (none is < 0 in
+    # total here: a standing robot tracks half of a ~1 m/s command and pays little).
+    np.testing.assert_allclose(other.reward, contributions(other, velocity(-1e-3).weights), rtol=1e-5)
+    pos, neg = split_terms(aer_seed().weights)
+    expected = contributions(seed, pos) * np.exp(contributions(seed, neg) / 0.2)
+    np.testing.assert_allclose(seed.reward, expected, rtol=1e-5)
+    # A term that is off is logged as an exact 0.
+    assert not np.asarray(seed.metrics["reward/mech_power_l1"]).any()
+    assert not np.asarray(other.metrics["reward/energy_adaptive"]).any()
+    # And nothing of the reward config is a constant of the program: another env built with another
+    # reward lowers to the same program.
+    plain = LocomotionEnv(go2_model, env.cfg, velocity())
+    state = env.reset(jax.random.PRNGKey(0))
+    assert jax.jit(env.step).lower(state, zero).as_text() == jax.jit(plain.step).lower(state, zero).as_text()
 
 
 def test_curriculum_widens_and_clamps():

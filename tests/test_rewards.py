@@ -124,7 +124,7 @@ def test_seed_split_puts_tracking_and_energy_positive_and_all_else_in_the_expone
 def test_aer_step_reward_formula():
     cfg = aer_seed()
     x = inputs()
-    reward, contributions = reward_and_terms(cfg, x, dt_s=0.02)
+    reward, contributions = reward_and_terms(cfg.params(), x, dt_s=0.02)
     pos = (
         3.0 * CASES["track_lin_vel_xy_exp"]
         + 1.5 * CASES["track_ang_vel_z_exp"]
@@ -157,7 +157,8 @@ def test_tracking_never_lands_in_the_exponent():
         base_ang_vel_b=np.array([0.0, 0.0, 0.0]),
         joint_torque=np.zeros(2),
     )
-    assert float(combine(cfg, {n: TERMS[n](x) for n in cfg.weights}, 0.02)) == pytest.approx(0.02 * 5.0)
+    terms = {n: TERMS[n](x) for n in cfg.weights}
+    assert float(combine(cfg.params(), terms, 0.02)) == pytest.approx(0.02 * 5.0)
 
 
 def test_paper_preset_exponent_is_the_plain_weighted_penalty_sum():
@@ -167,14 +168,14 @@ def test_paper_preset_exponent_is_the_plain_weighted_penalty_sum():
     terms = {n: jnp.zeros(()) for n in cfg.weights}
     terms["track_lin_vel_xy_exp"] = jnp.array(1.0)
     terms["lin_vel_z_l2"] = jnp.array(25.0)  # -0.02 * 25 = -0.5
-    assert float(combine(cfg, terms, 0.02)) == pytest.approx(0.02 * 1.0 * np.exp(-0.5), rel=1e-6)
+    assert float(combine(cfg.params(), terms, 0.02)) == pytest.approx(0.02 * 1.0 * np.exp(-0.5), rel=1e-6)
 
 
 def test_additive_baseline_sums():
     cfg = velocity(energy_weight_per_w=-1e-3)
     terms = {n: TERMS[n](inputs()) for n in cfg.weights}
     expected = 0.02 * sum(cfg.weights[n] * CASES[n] for n in cfg.weights)
-    assert float(combine(cfg, terms, 0.02)) == pytest.approx(expected, rel=1e-6)
+    assert float(combine(cfg.params(), terms, 0.02)) == pytest.approx(expected, rel=1e-6)
 
 
 def test_clipped_additive_reward_never_pays_for_ending_an_episode():
@@ -183,8 +184,8 @@ def test_clipped_additive_reward_never_pays_for_ending_an_episode():
     weights = {"track_lin_vel_xy_exp": 1.0, "lin_vel_z_l2": -2.0}
     plain = RewardConfig(weights=weights, composition="additive")
     clipped = RewardConfig(weights=weights, composition="additive", clip_negative_total=True)
-    np.testing.assert_allclose(combine(plain, terms, 0.02), [-0.02, 0.01], rtol=1e-6)
-    np.testing.assert_allclose(combine(clipped, terms, 0.02), [0.0, 0.01], rtol=1e-6)
+    np.testing.assert_allclose(combine(plain.params(), terms, 0.02), [-0.02, 0.01], rtol=1e-6)
+    np.testing.assert_allclose(combine(clipped.params(), terms, 0.02), [0.0, 0.01], rtol=1e-6)
 
 
 def test_unknown_term_is_an_error_listing_known_terms():

@@ -36,13 +36,10 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
     from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
-    from aerloco.tasks import make_task
 
     policy = load_policy(POLICIES / name)
-    # Actions do not depend on the reward; one scoring reward per robot lets all its policies share one
-    # compiled rollout (a cold compile costs ~40 s of CI's 2 cores).
-    scoring = make_task(f"{policy.cfg.robot}-aer").reward
-    (r,), mass = rollout_speeds(policy, **SHIPPED_ROLLOUT, reward=scoring)
+    # Network and reward weights are inputs of the rollout: every policy of a robot shares one program.
+    (r,), mass = rollout_speeds(policy, **SHIPPED_ROLLOUT)
     result = speed_result_from_rollout(
         r.contacts, r.base_vx, r.mech_power_w, mass, r.command_vx, r.fell, r.dt_s, warmup_s=2.0
     )

@@ -23,7 +23,7 @@ def test_task_stands_four_seconds_under_zero_actions(task):
     critic = critic_size(12, len(ROBOTS[cfg.robot].foot_geoms))
     saved = policy_template(cfg, policy_size(12), critic, 12)  # what load_policy fills from a file
     zero = Policy(cfg, jax.tree.map(jnp.zeros_like, saved["params"]), saved["obs_norm"], Path(task), 0)
-    # An AER task's rollout is then the shipped-policy test's program; a velocity task adds its reward.
+    # The shipped-policy test's program: the reward weights are inputs, so every task of a robot shares it.
     (r,), mass = rollout_speeds(zero, **SHIPPED_ROLLOUT)
     assert r.qpos.shape == (2, 200, 19) and mass > 10.0
     for name in ("qpos", "base_vx", "mech_power_w", "reward", "energy_reward"):

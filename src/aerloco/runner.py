@@ -272,7 +272,7 @@ def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
     for k, v in m.items():
         if k.startswith("rollout/") and not k.startswith("rollout/reward/"):
             out[k.removeprefix("rollout/")] = v
-        elif k.startswith("episode/reward/"):
+        elif k.startswith("episode/reward/") and cfg.reward.weights.get(k.removeprefix("episode/reward/")):
             out[k.removeprefix("episode/")] = v / episodes if episodes else math.nan  # sum of dt * w * r
         elif k == "episode/nonfinite":
             out["nonfinite_resets"] = v

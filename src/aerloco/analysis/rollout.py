@@ -83,11 +83,12 @@ def rollout_speeds(
     env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=r))
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
-    # Weights and speeds are inputs, not constants baked into the program: policies of one env and
-    # reward config then compile to the same program, which JAX's persistent cache can serve.
+    # Network weights, reward weights and speeds are inputs, not constants baked into the program:
+    # every policy and scoring reward of one robot and env config then compiles to the same program,
+    # which JAX's persistent cache can serve.
     run = jax.jit(functools.partial(_run, env, steps))
     contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(
-        run(policy.params, policy.obs_norm, command, jax.random.PRNGKey(seed))
+        run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
     )
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
@@ -111,9 +112,10 @@ def rollout_speeds(
     return out, env.robot.total_mass_kg
 
 
-def _run(env, steps: int, params, obs_norm, command_vx: jax.Array, key: jax.Array):
-    """`steps` control steps of the deterministic policy (`params`, `obs_norm`) at `command_vx` [N]."""
-    state = env.reset(key)
+def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: jax.Array):
+    """`steps` control steps of the deterministic policy (`params`, `obs_norm`) at `command_vx` [N],
+    scored with `reward` (`RewardParams`)."""
+    state = env.reset(key, reward)
     full = jnp.zeros((env.num_envs, 3)).at[:, 0].set(command_vx)
     memory = state.memory._replace(command=full)
     state = state._replace(memory=memory, obs=state.obs.at[:, 9:12].set(full))

@@ -18,8 +18,8 @@ from mujoco import mjx
 from aerloco.envs import commands, observations
 from aerloco.envs.config import EnvConfig
 from aerloco.envs.geometry import lowest_point_z
-from aerloco.rewards.compose import RewardConfig, reward_and_terms
-from aerloco.rewards.terms import RewardInputs
+from aerloco.rewards.compose import RewardConfig, RewardParams, reward_and_terms
+from aerloco.rewards.terms import TERMS, RewardInputs
 from aerloco.robots.spec import RobotModel
 
 
@@ -52,6 +52,7 @@ class EnvState(NamedTuple):
     metrics: dict[str, jax.Array]  # name -> [N] per-step values
     memory: Memory
     command_ranges: jax.Array  # [3, 2], shared by all envs
+    reward_params: RewardParams  # scalars, shared by all envs
 
 
 class LocomotionEnv:
@@ -70,7 +71,6 @@ class LocomotionEnv:
         self.dt = cfg.control_dt_s
         self._default_q = jnp.asarray(robot.default_joint_pos_rad, jnp.float32)
         self._qpos_adr, self._qvel_adr = jnp.asarray(robot.qpos_adr), jnp.asarray(robot.qvel_adr)
-        self._soft_limits = jnp.asarray(_soft_limits(robot.joint_range_rad, reward.soft_joint_limit_factor))
         self._foot_body = m.geom_bodyid[robot.foot_geom_ids]
         self._init_data = self._standing_data()
 
@@ -93,8 +93,10 @@ class LocomotionEnv:
 
     # ---- public API ---------------------------------------------------------------------------------
 
-    def reset(self, key: jax.Array) -> EnvState:
-        """All `num_envs` envs at their initial state."""
+    def reset(self, key: jax.Array, reward: RewardParams | None = None) -> EnvState:
+        """All `num_envs` envs at their initial state; `reward` replaces the env's own reward config
+        (pass it as an input of a jitted caller, so the program does not depend on the weights)."""
+        reward = self.reward_cfg.params() if reward is None else reward
         ranges = commands.initial_ranges(self.cfg.commands)
         keys = jax.random.split(key, self.num_envs)
         data, memory = jax.vmap(self._reset_one, in_axes=(0, None))(keys, ranges)
@@ -102,21 +104,28 @@ class LocomotionEnv:
         zeros = jnp.zeros(self.num_envs)
         metrics = {k: zeros for k in self.metric_names()}
         false = jnp.zeros(self.num_envs, bool)
-        return EnvState(data, obs, critic, zeros, false, false, metrics, memory, ranges)
+        return EnvState(data, obs, critic, zeros, false, false, metrics, memory, ranges, reward)
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step of every env; `action` [N, J]. Finished envs come back reset."""
-        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None))(
-            state.data, state.memory, action, state.command_ranges
+        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None, None))(
+            state.data, state.memory, action, state.command_ranges, state.reward_params
         )
         data, memory, obs, critic, reward, terminated, time_out, metrics = out
-        return EnvState(
-            data, obs, critic, reward, terminated, time_out, metrics, memory, state.command_ranges
+        return state._replace(
+            data=data,
+            obs=obs,
+            critic_obs=critic,
+            reward=reward,
+            terminated=terminated,
+            time_out=time_out,
+            metrics=metrics,
+            memory=memory,
         )
 
     def metric_names(self) -> list[str]:
-        terms = [f"reward/{n}" for n, w in self.reward_cfg.weights.items() if w != 0]
-        return terms + [
+        # Every term, whatever its weight: the weights are inputs, the metric names are fixed.
+        return [f"reward/{n}" for n in TERMS] + [
             "track_lin_vel_error",
             "track_ang_vel_error",
             "mech_power_w",
@@ -191,7 +200,7 @@ class LocomotionEnv:
             data, power = jax.lax.scan(substep, data, None, length=self.cfg.decimation)
         return data, power.mean()
 
-    def _step_one(self, data, memory: Memory, action, ranges):
+    def _step_one(self, data, memory: Memory, action, ranges, reward_params: RewardParams):
         rb = self.robot
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         m = self._model_for(memory)
@@ -200,8 +209,17 @@ class LocomotionEnv:
         finite = _physics_ok(data)
         contact, first_contact, air_time, air_now = self._feet(data, memory)
         base_contact, undesired = self._body_contacts(data)
-        inputs = self._reward_inputs(data, memory, action, contact, first_contact, air_time, undesired)
-        reward, contributions = reward_and_terms(self.reward_cfg, inputs, self.dt)
+        inputs = self._reward_inputs(
+            data,
+            memory,
+            action,
+            contact,
+            first_contact,
+            air_time,
+            undesired,
+            reward_params.soft_joint_limit_factor,
+        )
+        reward, contributions = reward_and_terms(reward_params, inputs, self.dt)
         step_count = memory.step_count + 1
         terminated = base_contact | ~finite
         time_out = (step_count >= self.episode_length) & ~terminated
@@ -252,7 +270,7 @@ class LocomotionEnv:
         return base_contact, per_body.sum()
 
     def _reward_inputs(
-        self, data, memory, action, contact, first_contact, air_time, undesired
+        self, data, memory, action, contact, first_contact, air_time, undesired, limit_factor
     ) -> RewardInputs:
         rb = self.robot
         base = observations.base_state(data)
@@ -266,7 +284,7 @@ class LocomotionEnv:
             joint_vel=data.qvel[self._qvel_adr],
             joint_vel_prev=memory.last_joint_vel,
             joint_torque=data.actuator_force,
-            joint_pos_limits=self._soft_limits,
+            joint_pos_limits=_soft_limits(rb.joint_range_rad, limit_factor),
             action=action,
             last_action=memory.last_action,
             last_last_action=memory.last_last_action,
@@ -337,7 +355,7 @@ def _uniform(key: jax.Array, bounds: tuple[float, float]) -> jax.Array:
     return jax.random.uniform(key, (), minval=bounds[0], maxval=bounds[1])
 
 
-def _soft_limits(joint_range: np.ndarray, factor: float) -> np.ndarray:
+def _soft_limits(joint_range: np.ndarray, factor: jax.Array) -> jax.Array:
     """[J, 2] limits shrunk about their midpoint to `factor` of the range."""
     mid, half = joint_range.mean(axis=1), 0.5 * (joint_range[:, 1] - joint_range[:, 0])
-    return np.stack([mid - factor * half, mid + factor * half], axis=1).astype(np.float32)
+    return jnp.stack([mid - factor * half, mid + factor * half], axis=1).astype(jnp.float32)

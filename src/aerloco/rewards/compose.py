@@ -9,6 +9,7 @@ tracking rewards landed in the exponent).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -43,18 +44,39 @@ class RewardConfig:
         if self.sigma_aux <= 0:
             raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
 
-    def term_params(self) -> dict[str, dict[str, float]]:
-        std = self.tracking_std_mps
-        return {
-            "track_lin_vel_xy_exp": {"std": std},
-            "track_ang_vel_z_exp": {"std": std},
-            "energy_adaptive": {
-                "sigma_lin": self.energy_sigma_lin,
-                "sigma_ang": self.energy_sigma_ang,
-                "clip_lin": self.energy_clip_lin_mps,
-                "clip_ang": self.energy_clip_ang_radps,
-            },
-        }
+    def params(self) -> RewardParams:
+        """This config as arrays, the form the env carries in its state."""
+        f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+        return RewardParams(
+            weights={n: f32(self.weights.get(n, 0.0)) for n in TERMS},
+            additive=jnp.asarray(self.composition == "additive"),
+            clip_negative_total=jnp.asarray(self.clip_negative_total),
+            sigma_aux=f32(self.sigma_aux),
+            tracking_std_mps=f32(self.tracking_std_mps),
+            energy_sigma_lin=f32(self.energy_sigma_lin),
+            energy_sigma_ang=f32(self.energy_sigma_ang),
+            energy_clip_lin_mps=f32(self.energy_clip_lin_mps),
+            energy_clip_ang_radps=f32(self.energy_clip_ang_radps),
+            soft_joint_limit_factor=f32(self.soft_joint_limit_factor),
+        )
+
+
+class RewardParams(NamedTuple):
+    """A `RewardConfig` as scalar arrays (fields as there). The env carries it in its state, so every
+    weight set of one robot and env config runs the same compiled step: scoring a rollout with another
+    task's reward, or a weight sweep, compiles nothing new. Every term is evaluated (a term costs a few
+    flops per env beside the physics); a weight of 0 switches one off."""
+
+    weights: dict[str, Array]  # term name -> [] weight, every name of TERMS
+    additive: Array  # [] bool: the additive composition instead of the AER product
+    clip_negative_total: Array  # [] bool
+    sigma_aux: Array
+    tracking_std_mps: Array
+    energy_sigma_lin: Array
+    energy_sigma_ang: Array
+    energy_clip_lin_mps: Array
+    energy_clip_ang_radps: Array
+    soft_joint_limit_factor: Array
 
 
 def aer_combine(positive: Array, negative: Array, sigma_aux: float) -> Array:
@@ -74,14 +96,23 @@ def split_terms(weights: dict[str, float]) -> tuple[list[str], list[str]]:
     return positive, negative
 
 
-def evaluate_terms(cfg: RewardConfig, x: RewardInputs) -> dict[str, Array]:
-    """Unweighted value of every term with a non-zero weight."""
-    params = cfg.term_params()
-    return {n: TERMS[n](x, **params.get(n, {})) for n, w in cfg.weights.items() if w != 0}
+def evaluate_terms(p: RewardParams, x: RewardInputs) -> dict[str, Array]:
+    """Unweighted value of every term of TERMS."""
+    kwargs = {
+        "track_lin_vel_xy_exp": {"std": p.tracking_std_mps},
+        "track_ang_vel_z_exp": {"std": p.tracking_std_mps},
+        "energy_adaptive": {
+            "sigma_lin": p.energy_sigma_lin,
+            "sigma_ang": p.energy_sigma_ang,
+            "clip_lin": p.energy_clip_lin_mps,
+            "clip_ang": p.energy_clip_ang_radps,
+        },
+    }
+    return {n: term(x, **kwargs.get(n, {})) for n, term in TERMS.items()}
 
 
-def combine(cfg: RewardConfig, terms: dict[str, Array], dt_s: float) -> Array:
-    """The step reward from unweighted term values.
+def combine(p: RewardParams, terms: dict[str, Array], dt_s: float) -> Array:
+    """The step reward from unweighted term values (any subset of TERMS; a missing term counts 0).
 
     aer:      dt * (sum_pos w_i r_i) * exp(dt * (sum_aux w_i r_i) / sigma_aux)
     additive: dt * sum_i w_i r_i, floored at 0 with `clip_negative_total` (where every step costs more
@@ -90,19 +121,24 @@ def combine(cfg: RewardConfig, terms: dict[str, Array], dt_s: float) -> Array:
     The exponent sees dt-scaled penalties, as in both reference codes, so sigma_aux keeps their
     meaning: the official code's sigma_rew_neg = 0.02 = dt gives exp(sum w_i p_i); the tutorial's 0.2 is
     ten times milder. Dividing the unscaled sum by 0.2 instead would weigh penalties 50x the tutorial's.
+    Both compositions are computed and one is selected, since the choice is an input of the program.
     """
-    weighted = {n: cfg.weights[n] * v for n, v in terms.items()}
-    if cfg.composition == "additive":
-        total = dt_s * sum(weighted.values(), start=jnp.zeros(()))
-        return jnp.maximum(total, 0.0) if cfg.clip_negative_total else total
-    pos_names, neg_names = split_terms({n: cfg.weights[n] for n in terms})
-    positive = sum((weighted[n] for n in pos_names), start=jnp.zeros(()))
-    negative = sum((weighted[n] for n in neg_names), start=jnp.zeros(()))
-    return aer_combine(dt_s * positive, dt_s * negative, cfg.sigma_aux)
+    zero = jnp.zeros(())
+    weighted = _weighted(p, terms)
+    total = dt_s * sum(weighted.values(), start=zero)
+    additive = jnp.where(p.clip_negative_total, jnp.maximum(total, 0.0), total)
+    positive = sum((jnp.where(p.weights[n] > 0, v, 0.0) for n, v in weighted.items()), start=zero)
+    negative = sum((jnp.where(p.weights[n] < 0, v, 0.0) for n, v in weighted.items()), start=zero)
+    return jnp.where(p.additive, additive, aer_combine(dt_s * positive, dt_s * negative, p.sigma_aux))
 
 
-def reward_and_terms(cfg: RewardConfig, x: RewardInputs, dt_s: float) -> tuple[Array, dict[str, Array]]:
-    """(step reward, per-term contribution dt * w_i * r_i for logging)."""
-    terms = evaluate_terms(cfg, x)
-    contributions = {n: dt_s * cfg.weights[n] * v for n, v in terms.items()}
-    return combine(cfg, terms, dt_s), contributions
+def reward_and_terms(p: RewardParams, x: RewardInputs, dt_s: float) -> tuple[Array, dict[str, Array]]:
+    """(step reward, per-term contribution dt * w_i * r_i of every term of TERMS, for logging)."""
+    terms = evaluate_terms(p, x)
+    contributions = {n: dt_s * v for n, v in _weighted(p, terms).items()}
+    return combine(p, terms, dt_s), contributions
+
+
+def _weighted(p: RewardParams, terms: dict[str, Array]) -> dict[str, Array]:
+    """w_i * r_i; a term that is off adds an exact 0, even where its value is not finite."""
+    return {n: jnp.where(p.weights[n] != 0, p.weights[n] * v, 0.0) for n, v in terms.items()}
