@@ -32,6 +32,21 @@ TINY_TRAIN = [
 SHIPPED_ROLLOUT = {"speeds": [1.0], "envs_per_speed": 2, "duration_s": 4.0}
 
 
+# Under pytest-xdist (`-n 2 --dist loadgroup`, the README's test command) one worker runs each group:
+# a file, or files whose tests share compiled programs, which then compile once, not once per worker.
+SHARED_PROGRAMS = {
+    "test_train_cli": "tiny-training",  # TINY_TRAIN's iteration
+    "test_benchmark_smoke": "tiny-training",
+    "test_tasks": "shipped-rollout",  # SHIPPED_ROLLOUT per robot
+    "test_shipped_policy": "shipped-rollout",
+}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        item.add_marker(pytest.mark.xdist_group(SHARED_PROGRAMS.get(item.path.stem, item.path.stem)))
+
+
 @pytest.fixture(scope="session")
 def go2_model():
     from aerloco.robots import GO2, build_model
