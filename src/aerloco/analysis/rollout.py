@@ -80,7 +80,7 @@ def rollout_speeds(
     r = reward or cfg.reward
     n = len(speeds) * envs_per_speed
     env_cfg = eval_env_config(cfg.env, n, duration_s)
-    env = build_env(dataclasses.replace(cfg, env=env_cfg, reward=r))
+    env = build_env(dataclasses.replace(cfg, env=env_cfg))  # scored by `r`, an input of the run
     steps = round(duration_s / env.dt)
     command = jnp.repeat(jnp.asarray(speeds, jnp.float32), envs_per_speed)
     # Network weights, reward weights and speeds are inputs, not constants baked into the program:
