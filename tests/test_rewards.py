@@ -191,3 +191,21 @@ def test_clipped_additive_reward_never_pays_for_ending_an_episode():
 def test_unknown_term_is_an_error_listing_known_terms():
     with pytest.raises(ValueError, match="unknown reward term.*track_lin_vel_xy_exp"):
         RewardConfig(weights={"track_lin_vel": 1.0})
+
+
+def test_params_carry_every_config_scalar_with_its_value_and_kind():
+    cfg = RewardConfig(
+        weights={"energy_adaptive": 0.8},
+        composition="additive",
+        sigma_aux=0.02,
+        energy_sigma_lin=150.0,
+        soft_joint_limit_factor=0.9,
+        clip_negative_total=True,
+    )
+    p = cfg.params()
+    assert set(p.weights) == set(TERMS) and float(p.weights["energy_adaptive"]) == pytest.approx(0.8)
+    assert float(p.weights["lin_vel_z_l2"]) == 0.0
+    assert bool(p.additive) and bool(p.clip_negative_total) and p.clip_negative_total.dtype == jnp.bool_
+    assert float(p.sigma_aux) == pytest.approx(0.02) and p.sigma_aux.dtype == jnp.float32
+    assert float(p.energy_sigma_lin) == 150.0 and float(p.energy_sigma_ang) == 500.0
+    assert float(p.soft_joint_limit_factor) == pytest.approx(0.9)

@@ -8,7 +8,7 @@ tracking rewards landed in the exponent).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import NamedTuple
 
 import jax
@@ -45,19 +45,17 @@ class RewardConfig:
             raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
 
     def params(self) -> RewardParams:
-        """This config as arrays, the form the env carries in its state."""
-        f32 = lambda v: jnp.asarray(v, jnp.float32)  # noqa: E731
+        """This config as arrays, the form the env carries in its state. Every scalar field maps to the
+        `RewardParams` field of its name, so a field added to one and not the other fails here."""
+        scalars = {
+            f.name: jnp.asarray(getattr(self, f.name), jnp.bool_ if f.type == "bool" else jnp.float32)
+            for f in fields(self)
+            if f.name not in ("weights", "composition")
+        }
         return RewardParams(
-            weights={n: f32(self.weights.get(n, 0.0)) for n in TERMS},
+            weights={n: jnp.asarray(self.weights.get(n, 0.0), jnp.float32) for n in TERMS},
             additive=jnp.asarray(self.composition == "additive"),
-            clip_negative_total=jnp.asarray(self.clip_negative_total),
-            sigma_aux=f32(self.sigma_aux),
-            tracking_std_mps=f32(self.tracking_std_mps),
-            energy_sigma_lin=f32(self.energy_sigma_lin),
-            energy_sigma_ang=f32(self.energy_sigma_ang),
-            energy_clip_lin_mps=f32(self.energy_clip_lin_mps),
-            energy_clip_ang_radps=f32(self.energy_clip_ang_radps),
-            soft_joint_limit_factor=f32(self.soft_joint_limit_factor),
+            **scalars,
         )
 
 
