@@ -47,10 +47,11 @@ class RewardConfig:
     def params(self) -> RewardParams:
         """This config as arrays, the form the env carries in its state. Every scalar field maps to the
         `RewardParams` field of its name, so a field added to one and not the other fails here."""
+        values = {
+            f.name: getattr(self, f.name) for f in fields(self) if f.name not in ("weights", "composition")
+        }
         scalars = {
-            f.name: jnp.asarray(getattr(self, f.name), jnp.bool_ if f.type == "bool" else jnp.float32)
-            for f in fields(self)
-            if f.name not in ("weights", "composition")
+            n: jnp.asarray(v, jnp.bool_ if isinstance(v, bool) else jnp.float32) for n, v in values.items()
         }
         return RewardParams(
             weights={n: jnp.asarray(self.weights.get(n, 0.0), jnp.float32) for n in TERMS},
