@@ -12,7 +12,7 @@ from aerloco.config import apply_overrides, valid_keys
 from aerloco.envs.observations import critic_size, policy_size
 from aerloco.policy import Policy
 from aerloco.policy import _template as policy_template
-from aerloco.robots import ROBOTS
+from aerloco.robots import ROBOTS, build_model
 from aerloco.tasks import TASKS, make_task
 from conftest import SHIPPED_ROLLOUT
 
@@ -43,6 +43,17 @@ def test_overrides_reach_nested_fields_and_keep_types():
         cfg.reward.weights["energy_adaptive"], float
     )
     assert "env.physics.solver_iterations" in valid_keys(cfg)
+
+
+def test_each_task_simulates_with_its_robots_newton_iterations():
+    iterations = {task: make_task(task).env.physics.solver_iterations for task in TASKS}
+    # ANYmal C's foot contacts need 8 to converge (benchmarks/NOTES.md #22); the others 4 (#14).
+    assert iterations == {
+        "go2-aer": 4, "go2-velocity": 4, "go1-aer": 4, "go1-velocity": 4,
+        "anymal-c-aer": 8, "anymal-c-velocity": 8,
+    }  # fmt: skip
+    cfg = apply_overrides(make_task("anymal-c-velocity"), ["env.physics.solver_iterations=4"])
+    assert build_model(ROBOTS[cfg.robot], cfg.env.physics).mj_model.opt.iterations == 4
 
 
 def test_each_robot_gets_its_own_isaac_lab_velocity_weights():

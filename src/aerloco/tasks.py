@@ -18,6 +18,7 @@ from aerloco.envs.config import EnvConfig
 from aerloco.rewards import presets
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rl.ppo import PPOConfig
+from aerloco.robots import ROBOTS, PhysicsConfig
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -99,12 +100,15 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
         raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
     robot, default, _, reward = TASKS[task]
     preset = preset or default
-    return TaskConfig(task=task, preset=preset, robot=robot, reward=reward(preset, robot))
+    physics = PhysicsConfig(solver_iterations=ROBOTS[robot].solver_iterations)
+    return TaskConfig(
+        task=task, preset=preset, robot=robot, env=EnvConfig(physics=physics), reward=reward(preset, robot)
+    )
 
 
 def build_env(cfg: TaskConfig):
     """The `LocomotionEnv` a config describes (compiles the robot model)."""
     from aerloco.envs.locomotion import LocomotionEnv
-    from aerloco.robots import ROBOTS, build_model
+    from aerloco.robots import build_model
 
     return LocomotionEnv(build_model(ROBOTS[cfg.robot], cfg.env.physics), cfg.env, cfg.reward)

@@ -20,4 +20,7 @@ ANYMAL_C = RobotSpec(
     kd_nm_s_per_rad=2.0,
     action_scale_rad=0.5,
     undesired_contact_bodies=(r"_HIP$", r"_THIGH$", r"_SHANK$"),
+    # Its stiff foot contacts (Menagerie's solimp dmax 1) on unarmatured shanks do not converge in 4: under
+    # N(0, 1) actions 1.1 % of env steps went non-finite at 4, 0.05 % at 8 (benchmarks/NOTES.md #22).
+    solver_iterations=8,
 )

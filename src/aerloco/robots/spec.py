@@ -52,6 +52,8 @@ class RobotSpec:
     action_scale_rad: float  # joint target = default + scale * action
     joint_damping_nm_s_per_rad: float = 0.0  # passive, on top of kd
     joint_frictionloss_nm: float = 0.0
+    # Newton iterations the robot's tasks simulate with: enough for its foot contacts to converge.
+    solver_iterations: int = 4
     # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
     undesired_contact_bodies: tuple[str, ...] = ()
     # Base collision geoms whose centre lies forward of this x (m, base frame) form the head: an
