@@ -101,6 +101,15 @@ def test_speed_result_drops_fallen_envs_and_warmup() -> None:
         contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8, reward=step
     )
     assert scored.reward_per_s == pytest.approx(0.03 / DT_S, rel=1e-12)
+    assert scored.reward_terms_per_s == {}  # not given
+    # Each term's share the same way: 0.03 and -0.01 per step after the warm-up in env 0.
+    terms = {"track_lin_vel_xy_exp": step, "joint_torques_l2": -step / 3}
+    split = speed_result_from_rollout(
+        contacts, vel, power, MASS_KG, 1.0, fell=[False, True], dt=DT_S, warmup_s=0.8, reward_terms=terms
+    )
+    assert split.reward_terms_per_s == pytest.approx(
+        {"track_lin_vel_xy_exp": 0.03 / DT_S, "joint_torques_l2": -0.01 / DT_S}, rel=1e-12
+    )
     with pytest.raises(ValueError, match="warmup_s"):
         speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
 

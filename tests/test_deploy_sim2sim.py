@@ -140,9 +140,11 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "cot",
         "energy_reward_mean",
         "reward_per_s",
+        "reward_terms_per_s",
         "gait",
     }
     assert speed["energy_reward_mean"] is None and speed["reward_per_s"] is None  # not recorded here
+    assert speed["reward_terms_per_s"] == {}
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)
     meta = doc["meta"]
     assert meta["simulator"] == "mujoco-c"

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from aerloco.cli import main
+from aerloco.rewards.presets import aer_paper, aer_seed
 from test_deploy_common import make_policy
 
 
@@ -107,6 +108,17 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     # R_en is reported with the scoring reward's scales: 150 W per m/s instead of the seed's 1000 gives
     # a smaller R_en for the same power.
     assert paper["speeds"][0]["energy_reward_mean"] < own["speeds"][0]["energy_reward_mean"]
+    # Each scoring reward reports the terms it weighs, and its energy term is its weight times R_en:
+    # close, not equal, as the reward sees the step's last substep and R_en_mean its mean power.
+    for doc, preset in ((own, aer_seed()), (paper, aer_paper())):
+        terms = doc["speeds"][0]["reward_terms_per_s"]
+        assert set(terms) == {n for n, w in preset.weights.items() if w}
+    weight_en = {"own": aer_seed().weights["energy_adaptive"], "paper": 0.5}  # the override above
+    for name, doc in (("own", own), ("paper", paper)):
+        speed = doc["speeds"][0]
+        assert speed["reward_terms_per_s"]["energy_adaptive"] == pytest.approx(
+            weight_en[name] * speed["energy_reward_mean"], rel=1e-2
+        )
     assert main([*argv, "--out", str(tmp_path / "x"), "--reward-of", "go1-aer"]) == 2  # another robot
     assert not (tmp_path / "x").exists()
 

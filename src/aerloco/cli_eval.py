@@ -146,6 +146,7 @@ def evaluate_policy(
             warmup_s,
             energy_reward=r.energy_reward,
             reward=r.reward,
+            reward_terms=r.reward_terms,
         )
         for r in rollouts
     ]

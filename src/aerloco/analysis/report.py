@@ -49,6 +49,9 @@ class SpeedResult:
             not recorded), to check that the scales suit the robot's power.
         reward_per_s: mean step reward over the step period, per second (``nan`` when not recorded);
             with ``eval --reward-of`` the reward of another task.
+        reward_terms_per_s: mean ``w_i r_i`` of each weighted term of that reward (its per-step
+            contribution over the step period): which terms make one gait score above another. In the
+            AER composition the negative ones enter the exponent as ``dt / sigma_aux`` times this.
     """
 
     command_vx: float
@@ -60,6 +63,7 @@ class SpeedResult:
     gait: GaitStats
     energy_reward_mean: float = math.nan
     reward_per_s: float = math.nan
+    reward_terms_per_s: Mapping[str, float] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -72,6 +76,7 @@ class SpeedResult:
             "cot": self.cot,
             "energy_reward_mean": self.energy_reward_mean,
             "reward_per_s": self.reward_per_s,
+            "reward_terms_per_s": dict(self.reward_terms_per_s),
             "gait": self.gait.to_dict(),
         }
 
@@ -82,7 +87,9 @@ class SpeedResult:
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
         for key in ("energy_reward_mean", "reward_per_s"):  # absent from results written before them
             values[key] = math.nan if data.get(key) is None else float(data[key])
-        return cls(**values, gait=GaitStats.from_dict(dict(data["gait"])))
+        stored = data.get("reward_terms_per_s", {})
+        terms = {k: math.nan if v is None else float(v) for k, v in stored.items()}
+        return cls(**values, reward_terms_per_s=terms, gait=GaitStats.from_dict(dict(data["gait"])))
 
 
 @dataclass(frozen=True)
@@ -106,6 +113,7 @@ def speed_result_from_rollout(
     g: float = G_MPS2,
     energy_reward: ArrayLike | None = None,
     reward: ArrayLike | None = None,
+    reward_terms: Mapping[str, ArrayLike] | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -123,6 +131,7 @@ def speed_result_from_rollout(
         g: gravitational acceleration in m/s^2.
         energy_reward: R_en per step, ``[T]`` or ``[E, T]``; averaged like the power.
         reward: step reward (dt-scaled), ``[T]`` or ``[E, T]``; averaged like the power, divided by ``dt``.
+        reward_terms: term name -> its dt-scaled contribution, shaped like ``reward``; averaged alike.
 
     Returns:
         :class:`SpeedResult`.
@@ -153,6 +162,7 @@ def speed_result_from_rollout(
         gait=gait_stats(contacts_e[keep, skip:], dt),
         energy_reward_mean=kept_mean(energy_reward, "energy_reward"),
         reward_per_s=kept_mean(reward, "reward") / dt,
+        reward_terms_per_s={n: kept_mean(v, n) / dt for n, v in (reward_terms or {}).items()},
     )
 
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from aerloco.envs.config import EnvConfig, NoiseConfig
 from aerloco.rewards.compose import RewardConfig
-from aerloco.rewards.terms import energy_reward_of_power
+from aerloco.rewards.terms import TERMS, energy_reward_of_power
 from aerloco.rl.ppo import deterministic_action
 from aerloco.tasks import TaskConfig, build_env
 
@@ -35,6 +35,8 @@ class SpeedRollout:
     qpos: np.ndarray | None = None  # [E, T, nq] for rendering
     energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, scoring sigmas
     reward: np.ndarray | None = None  # [E, T] the step reward (dt-scaled) of the rollout's reward config
+    # term name -> [E, T] dt * w * r of each term the scoring reward weighs (its share of `reward`)
+    reward_terms: dict[str, np.ndarray] | None = None
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -87,9 +89,10 @@ def rollout_speeds(
     # every policy and scoring reward of one robot and env config then compiles to the same program,
     # which JAX's persistent cache can serve.
     run = jax.jit(functools.partial(_run, env, steps))
-    contacts, vx, power, qpos, fell, wz, step_reward = jax.device_get(
+    contacts, vx, power, qpos, fell, wz, step_reward, terms = jax.device_get(
         run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
     )
+    terms = {n: v for n, v in terms.items() if r.weights.get(n, 0.0) != 0}
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
@@ -107,6 +110,7 @@ def rollout_speeds(
                 qpos=np.swapaxes(qpos[:, sl], 0, 1),
                 energy_reward=np.swapaxes(r_en[:, sl], 0, 1),
                 reward=np.swapaxes(step_reward[:, sl], 0, 1),
+                reward_terms={n: np.swapaxes(v[:, sl], 0, 1) for n, v in terms.items()},
             )
         )
     return out, env.robot.total_mass_kg
@@ -131,11 +135,13 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
             state.data.qpos,
             state.obs[:, 5],  # measured body yaw rate (eval observations carry no noise)
             state.reward,
+            # Every term, whatever its weight: the weights are inputs, the record's layout is fixed.
+            {n: state.metrics[f"reward/{n}"] for n in TERMS},
         )
         # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
     carry = (state, jnp.zeros(env.num_envs, bool))
-    (state, fell), (contacts, vx, power, qpos, wz, reward) = jax.lax.scan(body, carry, None, steps)
-    return contacts, vx, power, qpos, fell, wz, reward
+    (state, fell), (contacts, vx, power, qpos, wz, reward, terms) = jax.lax.scan(body, carry, None, steps)
+    return contacts, vx, power, qpos, fell, wz, reward, terms
