@@ -155,9 +155,17 @@ def test_cli_export_writes_a_policy_folder_with_the_training_record(exported, tm
     shutil.copytree(policy.source.parent, source)
     rows = [{"iteration": i, "env_steps": 96 * i, "mean_reward": 0.01 * i} for i in (1, 2)]
     (source / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    # A resumed run's record: every command line in it loses its machine's paths on the way out.
+    resume = {"from_iteration": 1, "argv": ["/x/bin/aerloco", "train", "--resume", "/x/runs/r"]}
+    info = {"argv": ["/x/bin/aerloco", "train", "--logdir", "/x/runs"], "commit": "abc1234"}
+    info["resumes"] = [resume]
+    (source / "run.json").write_text(json.dumps(info))
     args = _parse(["export", str(source), "--out", str(tmp_path / "pub")])
     assert args.func(args) == 0
     pub = tmp_path / "pub"
+    record = json.loads((pub / "run.json").read_text())
+    assert record["argv"] == ["aerloco", "train", "--logdir", "runs"] and record["commit"] == "abc1234"
+    assert record["resumes"] == [resume | {"argv": ["aerloco", "train", "--resume", "r"]}]
     assert (pub / "training_curves.png").stat().st_size > 0
     assert (pub / "metrics.jsonl").read_text() == (source / "metrics.jsonl").read_text()
     assert json.loads((pub / "policy.json").read_text())["source"] == "run/policy.npz"

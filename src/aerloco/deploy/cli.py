@@ -55,6 +55,8 @@ def _publish(policy, source: Path, out: Path) -> list[Path]:
     if (source / "run.json").is_file() and not in_place:  # card, commit, versions, command line
         info = json.loads((source / "run.json").read_text())
         info["argv"] = portable_argv(info.get("argv", []))
+        for resume in info.get("resumes", []):
+            resume["argv"] = portable_argv(resume.get("argv", []))
         atomic_write_bytes(out / "run.json", json.dumps(info, indent=1).encode())
         written.append(out / "run.json")
     if rows:
