@@ -22,7 +22,8 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-velocity-energy-5e-3": 0.036,
     "go1-aer": 0.016,
     "go1-velocity": 0.046,
-    "anymal-c-aer": 0.041,
+    "anymal-c-aer": 0.041,  # evaluated at 8 Newton iterations (trained at 4)
+    "anymal-c-velocity": 0.044,
 }
 SHIPPED = sorted(p.name for p in POLICIES.iterdir() if (p / "policy.npz").is_file())
 
