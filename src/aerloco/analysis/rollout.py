@@ -89,10 +89,10 @@ def rollout_speeds(
     # every policy and scoring reward of one robot and env config then compiles to the same program,
     # which JAX's persistent cache can serve.
     run = jax.jit(functools.partial(_run, env, steps))
-    contacts, vx, power, qpos, fell, wz, step_reward, terms = jax.device_get(
-        run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
-    )
-    terms = {n: v for n, v in terms.items() if r.weights.get(n, 0.0) != 0}
+    *signals, terms = run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
+    # Only the terms the scoring reward weighs leave the device.
+    weighted = {n: v for n, v in terms.items() if r.weights.get(n, 0.0) != 0}
+    (contacts, vx, power, qpos, fell, wz, step_reward), terms = jax.device_get((signals, weighted))
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
