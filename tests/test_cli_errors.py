@@ -24,6 +24,8 @@ CASES = [
     (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
     (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),
     (["train", "--resume", "does/not/exist"], "does/not/exist/config.yaml does not exist"),
+    (["train", "--resume", "a", "--init-from", "b"], "--init-from starts a new run; --resume continues one"),
+    (["train", "--init-from", "does/not/exist"], "--init-from does/not/exist is not a folder"),
     (["eval", "does/not/exist", "--speeds", "0.5"], "does/not/exist is not a run or policy folder"),
     (["eval", "x", "--speeds", "0.5,9"], "--speeds [9.0] outside the allowed range [-5.0, 5.0] m/s"),
     (["eval", "x", "--speeds", "1:0.5:-1"], "is not a comma list (0.5,1.0) or start:stop:step"),

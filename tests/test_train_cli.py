@@ -6,7 +6,9 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
+import jax
 import numpy as np
 import pytest
 import yaml
@@ -15,6 +17,7 @@ from aerloco import checkpoint
 from conftest import TINY_TRAIN
 
 TIMING = {"iteration_s", "steps_per_s"}
+POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
 
 def train_cmd(logdir, name, iterations, *extra):
@@ -120,6 +123,63 @@ def test_sigkill_between_checkpoints_then_resume(tmp_path):
     assert (
         info["resumes"][-1]["from_iteration"] == saved_iteration and "--resume" in info["resumes"][-1]["argv"]
     )
+
+
+def test_init_from_a_run_starts_from_its_networks_with_a_fresh_optimiser(two_runs, tmp_path):
+    from aerloco.runner import Trainer, load_config
+
+    source = two_runs / "a"
+    with np.load(checkpoint.list_checkpoints(source / "checkpoints")[-1]) as z:
+        networks = ("['params']", "['obs_norm']", "['critic_obs_norm']")
+        saved = {k: z[k] for k in z.files if k.startswith(networks)}
+    cfg = load_config(source / "config.yaml")
+    trainer = Trainer(cfg, tmp_path / "warm", init_from=source)
+    started = checkpoint._flatten(
+        {"params": trainer.state.params, "obs_norm": trainer.state.obs_norm,
+         "critic_obs_norm": trainer.state.critic_obs_norm}
+    )  # fmt: skip
+    assert started.keys() == saved.keys()
+    for k, v in saved.items():
+        np.testing.assert_array_equal(started[k], v, err_msg=k)
+    assert trainer.iteration == 0
+    moments = [x for x in jax.tree.leaves(trainer.state.opt_state) if np.ndim(x) > 0]
+    assert moments and all(not np.any(np.asarray(x)) for x in moments)  # Adam's moments start at zero
+    info = json.loads((tmp_path / "warm" / "run.json").read_text())
+    assert info["init_from"] == {
+        "folder": source.name, "file": "ckpt_000003.npz", "task": "go2-aer", "preset": "seed", "iteration": 3
+    }  # fmt: skip
+
+    # The command line trains on from there.
+    subprocess.run(train_cmd(tmp_path, "cli", 1, "--init-from", str(source)), check=True)
+    assert [x["iteration"] for x in rows(tmp_path / "cli")] == [1]
+    assert json.loads((tmp_path / "cli" / "run.json").read_text())["init_from"]["iteration"] == 3
+
+
+def test_init_from_a_policy_folder_keeps_a_fresh_critic_normaliser(tmp_path):
+    from aerloco.config import apply_overrides
+    from aerloco.rl.normalizer import normalizer_init
+    from aerloco.runner import Trainer
+    from aerloco.tasks import make_task
+
+    cfg = apply_overrides(make_task("go2-aer"), ["env.num_envs=8"])
+    trainer = Trainer(cfg, tmp_path / "warm", init_from=POLICIES / "go2-aer-seed")
+    with np.load(POLICIES / "go2-aer-seed" / "policy.npz") as z:
+        std = z["['params']['std']"]
+        obs_mean = z["['obs_norm'].mean"]
+    np.testing.assert_array_equal(np.asarray(trainer.state.params["std"]), std)
+    np.testing.assert_array_equal(np.asarray(trainer.state.obs_norm.mean), obs_mean)
+    fresh = normalizer_init(trainer.env.critic_obs_size)
+    np.testing.assert_array_equal(np.asarray(trainer.state.critic_obs_norm.var), np.asarray(fresh.var))
+
+
+def test_init_from_another_robot_is_one_line(tmp_path, capsys):
+    from aerloco.cli import main
+
+    code = main(["train", "--init-from", str(POLICIES / "go1-aer"), "--logdir", str(tmp_path), *TINY_TRAIN])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "\n" not in err
+    assert err.endswith("is a go1 policy; this run trains the go2")
+    assert not list(tmp_path.iterdir())
 
 
 def test_run_info_commit_can_be_named(monkeypatch):

@@ -30,6 +30,8 @@ def _train_config(args: argparse.Namespace):
     from aerloco.runner import load_config
     from aerloco.tasks import make_task
 
+    if args.resume and args.init_from:
+        raise ConfigError("--init-from starts a new run; --resume continues one: give one of them")
     if args.resume:
         cfg = load_config(Path(args.resume) / "config.yaml")
         for flag in ("task", "preset", "num_envs", "seed"):
@@ -62,7 +64,14 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise ConfigError(
                 f"run folder {run_dir} already exists; use --resume {run_dir} or another --run-name"
             )
-    train(cfg, run_dir, resume=bool(args.resume), argv=sys.argv, progress=not args.no_progress)
+    train(
+        cfg,
+        run_dir,
+        resume=bool(args.resume),
+        argv=sys.argv,
+        progress=not args.no_progress,
+        init_from=Path(args.init_from) if args.init_from else None,
+    )
     print(f"run folder: {run_dir}")
     return 0
 
@@ -80,6 +89,11 @@ def _add_train(sub) -> None:
     p.add_argument("--logdir", default="runs", help="parent folder of new runs (default: runs)")
     p.add_argument("--run-name", help="run folder name (default: task-preset-time)")
     p.add_argument("--resume", metavar="RUN", help="continue RUN from its last checkpoint")
+    p.add_argument(
+        "--init-from",
+        metavar="POLICY",
+        help="start a new run from the networks of a run or policy folder (fresh optimiser and curriculum)",
+    )
     p.add_argument(
         "--set", action="append", default=[], metavar="KEY=VALUE", help="override any config field"
     )

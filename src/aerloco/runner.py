@@ -6,7 +6,7 @@ once per episode length and saves checkpoints.
 
 Run folder:
   config.yaml      the resolved TaskConfig (what `--resume` reloads)
-  run.json         command line, git commit, package versions, devices
+  run.json         command line, git commit, package versions, devices, the policy it started from
   metrics.jsonl    one JSON row per iteration
   tb/              TensorBoard scalars
   checkpoints/     ckpt_<iteration>.npz (the last `keep_last`) and best.npz (highest mean episode return)
@@ -107,6 +107,44 @@ def _restore(state: ppo.TrainState, saved: dict) -> ppo.TrainState:
     )
 
 
+def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[ppo.TrainState, dict]:
+    """`state` with the networks (actor, std, critic) and normalisers of the policy in `folder`.
+
+    Optimiser, learning rate, iteration, command ranges and curriculum stay fresh: the new run is a new
+    experiment (other reward, commands or physics) that starts from a trained policy. A policy folder keeps
+    no critic normaliser; the fresh one takes the rollout's statistics at the first update.
+    """
+    from aerloco.policy import policy_file
+
+    if not folder.is_dir():
+        raise FileNotFoundError(f"--init-from {folder} is not a folder (expected a run or policy folder)")
+    source = load_config(folder / "config.yaml")
+    if source.robot != cfg.robot:
+        raise ConfigError(f"--init-from {folder} is a {source.robot} policy; this run trains the {cfg.robot}")
+    if source.ppo.empirical_normalization != cfg.ppo.empirical_normalization:
+        raise ConfigError(
+            f"--init-from {folder} has ppo.empirical_normalization={source.ppo.empirical_normalization}; "
+            "this run needs the same"
+        )
+    path = policy_file(folder)
+    saved, meta = checkpoint.load(path, {"params": state.params, "obs_norm": state.obs_norm})
+    state = state._replace(params=saved["params"], obs_norm=saved["obs_norm"])
+    try:
+        critic_norm, _ = checkpoint.load(path, {"critic_obs_norm": state.critic_obs_norm})
+        state = state._replace(critic_obs_norm=critic_norm["critic_obs_norm"])
+    except checkpoint.CheckpointError:
+        pass  # a policy folder: see the docstring
+    opt_state = ppo.make_optimizer(cfg.ppo).init(state.params)
+    record = {
+        "folder": portable_argv([str(folder)])[0],
+        "file": path.name,
+        "task": source.task,
+        "preset": source.preset,
+        "iteration": meta.get("iteration"),
+    }
+    return ppo.unalias(state._replace(opt_state=opt_state)), record
+
+
 def portable_argv(argv: list[str]) -> list[str]:
     """argv with every absolute path cut to its last component, for records that leave the machine."""
     return [Path(a).name if Path(a).is_absolute() else a for a in argv]
@@ -151,7 +189,14 @@ def run_info(argv: list[str] | None) -> dict:
 class Trainer:
     """Builds the env, the train state and the jitted iteration of one run folder."""
 
-    def __init__(self, cfg: TaskConfig, run_dir: Path, resume: bool = False, argv: list[str] | None = None):
+    def __init__(
+        self,
+        cfg: TaskConfig,
+        run_dir: Path,
+        resume: bool = False,
+        argv: list[str] | None = None,
+        init_from: Path | None = None,
+    ):
         self.cfg, self.run_dir = cfg, run_dir
         self.ckpt_dir = run_dir / "checkpoints"
         self.env = build_env(cfg)
@@ -167,6 +212,8 @@ class Trainer:
             state = self._resume(state)
             self._record_resume(info, int(state.iteration))
         else:
+            if init_from is not None:
+                state, info["init_from"] = warm_start(state, cfg, Path(init_from))
             run_dir.mkdir(parents=True, exist_ok=True)
             self.ckpt_dir.mkdir(exist_ok=True)
             save_config(cfg, run_dir / "config.yaml")
@@ -280,12 +327,17 @@ def summarize(raw: dict[str, Any], cfg: TaskConfig) -> dict[str, float]:
 
 
 def train(
-    cfg: TaskConfig, run_dir: Path, resume: bool = False, argv: list[str] | None = None, progress: bool = True
+    cfg: TaskConfig,
+    run_dir: Path,
+    resume: bool = False,
+    argv: list[str] | None = None,
+    progress: bool = True,
+    init_from: Path | None = None,
 ) -> Path:
-    """Trains until `cfg.run.max_iterations`; returns the run folder."""
+    """Trains until `cfg.run.max_iterations`; returns the run folder. `init_from`: see `warm_start`."""
     from aerloco.logs import RunLogger
 
-    trainer = Trainer(cfg, run_dir, resume=resume, argv=argv)
+    trainer = Trainer(cfg, run_dir, resume=resume, argv=argv, init_from=init_from)
     steps_per_iteration = cfg.env.num_envs * cfg.ppo.num_steps_per_env
     with RunLogger(run_dir, cfg, start=trainer.iteration, show_progress=progress) as logger:
         t0 = start = time.perf_counter()
