@@ -112,7 +112,7 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
 
     Optimiser, learning rate, iteration, command ranges and curriculum stay fresh: the new run is a new
     experiment (other reward, commands or physics) that starts from a trained policy. A policy folder keeps
-    no critic normaliser; the fresh one takes the rollout's statistics at the first update.
+    no critic normaliser; a fresh one holds the first rollout's statistics from the second iteration on.
     """
     from aerloco.policy import policy_file
 
