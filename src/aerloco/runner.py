@@ -127,13 +127,11 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
             "this run needs the same"
         )
     path = policy_file(folder)
-    saved, meta = checkpoint.load(path, {"params": state.params, "obs_norm": state.obs_norm})
-    state = state._replace(params=saved["params"], obs_norm=saved["obs_norm"])
-    try:
-        critic_norm, _ = checkpoint.load(path, {"critic_obs_norm": state.critic_obs_norm})
-        state = state._replace(critic_obs_norm=critic_norm["critic_obs_norm"])
-    except checkpoint.CheckpointError:
-        pass  # a policy folder: see the docstring
+    template = {"params": state.params, "obs_norm": state.obs_norm}
+    if path.name != "policy.npz":  # a run's checkpoint; `policy.save_policy` writes no critic normaliser
+        template["critic_obs_norm"] = state.critic_obs_norm
+    saved, meta = checkpoint.load(path, template)
+    state = state._replace(**saved)
     opt_state = ppo.make_optimizer(cfg.ppo).init(state.params)
     record = {
         "folder": portable_argv([str(folder)])[0],
@@ -213,7 +211,7 @@ class Trainer:
             self._record_resume(info, int(state.iteration))
         else:
             if init_from is not None:
-                state, info["init_from"] = warm_start(state, cfg, Path(init_from))
+                state, info["init_from"] = warm_start(state, cfg, init_from)
             run_dir.mkdir(parents=True, exist_ok=True)
             self.ckpt_dir.mkdir(exist_ok=True)
             save_config(cfg, run_dir / "config.yaml")
