@@ -95,6 +95,23 @@ def test_manifest_fields(exported, go2_model):
     assert "Sub/Div" in doc["onnx"]["normalization"]
     manifest = load_manifest(json_path)
     assert manifest.observation_size == 48 and manifest.joint_names == go2_model.joint_names
+    assert "joint_damping_range_nm_s_per_rad" not in doc["training_physics"]  # not randomised
+
+
+def test_manifest_names_randomised_joint_ranges(exported, go2_model):
+    import dataclasses
+
+    from aerloco.deploy.manifest import manifest_from_training
+    from aerloco.envs.config import RandomizationConfig
+
+    policy = exported[0]
+    rand = RandomizationConfig(joint_damping_nm_s_per_rad=(0, 2), joint_frictionloss_nm=(0, 0.2))
+    cfg = dataclasses.replace(policy.cfg, env=dataclasses.replace(policy.cfg.env, randomization=rand))
+    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
+    physics = manifest.training_physics
+    assert physics["joint_damping_range_nm_s_per_rad"] == [0.0, 2.0]
+    assert physics["joint_frictionloss_range_nm"] == [0.0, 0.2]
+    assert physics["joint_damping_nm_s_per_rad"] == 0.0  # the constant --training-joints applies
 
 
 def test_manifest_rejects_inconsistent_fields(exported, tmp_path):

@@ -8,7 +8,7 @@ import pytest
 from mujoco import mjx
 
 from aerloco.envs.commands import sample_command, widen_ranges
-from aerloco.envs.config import CommandConfig, CurriculumConfig, EnvConfig
+from aerloco.envs.config import CommandConfig, CurriculumConfig, EnvConfig, RandomizationConfig
 from aerloco.envs.locomotion import LocomotionEnv
 from aerloco.rewards.compose import split_terms
 from aerloco.rewards.presets import aer_seed, velocity
@@ -180,3 +180,38 @@ def test_step_keeps_the_state_types_of_reset(env, step):
 
     state = env.reset(jax.random.PRNGKey(0))
     assert avals(step(state, jnp.zeros((4, 12)))) == avals(state)
+
+
+def test_randomised_joint_damping_and_frictionloss_reach_the_physics(go2_model):
+    rand = RandomizationConfig(joint_damping_nm_s_per_rad=(0.5, 2.0), joint_frictionloss_nm=(0.0, 0.2))
+    env = LocomotionEnv(go2_model, EnvConfig(num_envs=3, randomization=rand), aer_seed())
+    # Training's Go2 joints have no friction loss: the env's own copy gets rows for it, the shared
+    # robot model is left as it was.
+    assert (go2_model.mj_model.dof_frictionloss == 0).all()
+    memory = env.reset(jax.random.PRNGKey(0)).memory
+    damping, friction = np.asarray(memory.joint_damping), np.asarray(memory.joint_frictionloss)
+    assert ((damping >= 0.5) & (damping <= 2.0)).all() and ((friction >= 0) & (friction <= 0.2)).all()
+    assert len(set(damping.tolist())) == 3  # one draw per env
+    one = jax.tree.map(lambda x: x[1], memory)
+    m = env._model_for(one)
+    dof = go2_model.qvel_adr
+    free = np.setdiff1d(np.arange(go2_model.mj_model.nv), dof)
+    np.testing.assert_array_equal(np.asarray(m.dof_damping)[dof], damping[1])
+    np.testing.assert_array_equal(np.asarray(m.dof_damping)[free], 0.0)
+    np.testing.assert_array_equal(np.asarray(m.dof_frictionloss)[dof], friction[1])
+    # At 1 rad/s on every joint the passive force is -damping x 1 N m, and each joint has a friction row
+    # bounded by its friction loss.
+    d = mjx.make_data(m)
+    d = d.replace(qpos=jnp.asarray(go2_model.mj_model.qpos0), qvel=d.qvel.at[dof].set(1.0))
+    d = jax.jit(mjx.forward)(m, d)
+    np.testing.assert_allclose(np.asarray(d.qfrc_passive)[dof], -damping[1], rtol=1e-6)
+    rows = np.asarray(d._impl.efc_frictionloss)
+    np.testing.assert_allclose(np.sort(rows[rows > 0]), np.full(12, friction[1]), rtol=1e-6)
+
+
+def test_unrandomised_joints_keep_the_physics_constant(go2_model, env):
+    memory = env.reset(jax.random.PRNGKey(0)).memory
+    np.testing.assert_array_equal(np.asarray(memory.joint_damping), 0.0)
+    # Not replaced at all: the step compiles to the program it was before randomisation existed.
+    m = env._model_for(jax.tree.map(lambda x: x[0], memory))
+    assert m.dof_damping is env.mx.dof_damping and m.dof_frictionloss is env.mx.dof_frictionloss

@@ -10,7 +10,9 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     control_dt_s, physics_dt_s, decimation,
     observation: [{name, size, scale, unit}, ...] in input order, observation_size, action_size,
     observation_notes, onnx: {file, input, output, opset, normalization},
-    training_physics: {...}   (the MJX training model's solver and joint settings, for reference)
+    training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
+                               joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
+                               training drew them per env)
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 if TYPE_CHECKING:
+    from aerloco.envs.config import RandomizationConfig
     from aerloco.policy import Policy
     from aerloco.robots.spec import RobotModel
 
@@ -158,8 +161,18 @@ def manifest_from_training(
             "joint_damping_nm_s_per_rad": damping,
             "joint_frictionloss_nm": frictionloss,
             "actuators": "PD position servos (MuJoCo) with the kp, kd and torque limits above",
-        },
+        }
+        | _randomised_joints(cfg.env.randomization),
     )
+
+
+def _randomised_joints(r: RandomizationConfig) -> dict[str, list[float]]:
+    """The per-env ranges the passive joint terms were drawn from, where training randomised them."""
+    ranges = {
+        "joint_damping_range_nm_s_per_rad": r.joint_damping_nm_s_per_rad,
+        "joint_frictionloss_range_nm": r.joint_frictionloss_nm,
+    }
+    return {k: [float(v[0]), float(v[1])] for k, v in ranges.items() if v is not None}
 
 
 def manifest_to_dict(m: PolicyManifest) -> dict[str, Any]:

@@ -60,6 +60,10 @@ class RandomizationConfig:
     push_enabled: bool = False
     push_interval_s: float = 12.0
     push_vel_mps: float = 0.5  # xy kick ~ U(-x, x)
+    # Passive damping and friction loss of every actuated joint, (low, high); None keeps the physics
+    # config's constant. A range from 0 to Menagerie's values (Go2: 2 and 0.2) trains a policy for both.
+    joint_damping_nm_s_per_rad: tuple[float, float] | None = None
+    joint_frictionloss_nm: tuple[float, float] | None = None
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -92,6 +96,13 @@ class EnvConfig:
         }.items():
             if lo > hi:
                 raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
+        r = self.randomization
+        for name, bounds in {
+            "randomization.joint_damping_nm_s_per_rad": r.joint_damping_nm_s_per_rad,
+            "randomization.joint_frictionloss_nm": r.joint_frictionloss_nm,
+        }.items():
+            if bounds is not None and not 0.0 <= bounds[0] <= bounds[1]:
+                raise ValueError(f"{name} must be (low, high) with 0 <= low <= high, got {bounds}")
         for name, share in {
             "commands.standing_fraction": c.standing_fraction,
             "commands.slow_forward_fraction": c.slow_forward_fraction,

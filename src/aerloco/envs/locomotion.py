@@ -7,6 +7,7 @@ an env whose physics goes non-finite is reset too and counted in `metrics["nonfi
 
 from __future__ import annotations
 
+import copy
 from typing import NamedTuple
 
 import jax
@@ -39,6 +40,8 @@ class Memory(NamedTuple):
     friction: jax.Array  # []
     added_mass_kg: jax.Array  # []
     motor_strength: jax.Array  # []
+    joint_damping: jax.Array  # [] N m s/rad, every actuated joint
+    joint_frictionloss: jax.Array  # [] N m
     push_timer: jax.Array  # [] int32
 
 
@@ -60,7 +63,7 @@ class LocomotionEnv:
 
     def __init__(self, robot: RobotModel, cfg: EnvConfig, reward: RewardConfig):
         self.robot, self.cfg, self.reward_cfg = robot, cfg, reward
-        m = robot.mj_model
+        m = _with_frictionloss_rows(robot, cfg.randomization.joint_frictionloss_nm)
         self.mj_model = m
         self.mx = mjx.put_model(m)
         self.num_envs = cfg.num_envs
@@ -72,6 +75,9 @@ class LocomotionEnv:
         self._default_q = jnp.asarray(robot.default_joint_pos_rad, jnp.float32)
         self._qpos_adr, self._qvel_adr = jnp.asarray(robot.qpos_adr), jnp.asarray(robot.qvel_adr)
         self._foot_body = m.geom_bodyid[robot.foot_geom_ids]
+        r, dof = cfg.randomization, robot.qvel_adr[0]
+        self._damping_bounds = r.joint_damping_nm_s_per_rad or (float(m.dof_damping[dof]),) * 2
+        self._frictionloss_bounds = r.joint_frictionloss_nm or (float(m.dof_frictionloss[dof]),) * 2
         self._init_data = self._standing_data()
 
     # ---- construction -------------------------------------------------------------------------------
@@ -166,24 +172,31 @@ class LocomotionEnv:
             friction=_uniform(keys[5], r.friction),
             added_mass_kg=_uniform(keys[6], r.added_base_mass_kg),
             motor_strength=_uniform(keys[7], r.motor_strength),
+            joint_damping=_uniform(jax.random.fold_in(keys[8], 0), self._damping_bounds),
+            joint_frictionloss=_uniform(jax.random.fold_in(keys[8], 1), self._frictionloss_bounds),
             push_timer=jnp.int32(round(r.push_interval_s / self.dt)),
         )
         return data, memory
 
     def _model_for(self, memory: Memory) -> mjx.Model:
-        """The shared model with this env's friction, base mass and motor strength."""
-        mx, rb = self.mx, self.robot
+        """The shared model with this env's friction, base mass, motor strength and, where randomised,
+        joint damping and friction loss."""
+        mx, rb, r = self.mx, self.robot, self.cfg.randomization
         feet = jnp.asarray(rb.foot_geom_ids)
         s = memory.motor_strength
-        return mx.tree_replace(
-            {
-                "geom_friction": mx.geom_friction.at[feet, 0].set(memory.friction),
-                "body_mass": mx.body_mass.at[rb.base_body_id].add(memory.added_mass_kg),
-                "actuator_gainprm": mx.actuator_gainprm.at[:, 0].multiply(s),
-                "actuator_biasprm": mx.actuator_biasprm.at[:, 1:3].multiply(s),
-                "actuator_forcerange": mx.actuator_forcerange * s,
-            }
-        )
+        fields = {
+            "geom_friction": mx.geom_friction.at[feet, 0].set(memory.friction),
+            "body_mass": mx.body_mass.at[rb.base_body_id].add(memory.added_mass_kg),
+            "actuator_gainprm": mx.actuator_gainprm.at[:, 0].multiply(s),
+            "actuator_biasprm": mx.actuator_biasprm.at[:, 1:3].multiply(s),
+            "actuator_forcerange": mx.actuator_forcerange * s,
+        }
+        # Only when randomised: otherwise the model, and so the physics, is exactly what earlier runs had.
+        if r.joint_damping_nm_s_per_rad is not None:
+            fields["dof_damping"] = mx.dof_damping.at[self._qvel_adr].set(memory.joint_damping)
+        if r.joint_frictionloss_nm is not None:
+            fields["dof_frictionloss"] = mx.dof_frictionloss.at[self._qvel_adr].set(memory.joint_frictionloss)
+        return mx.tree_replace(fields)
 
     def _physics(self, m: mjx.Model, data: mjx.Data, target: jax.Array) -> tuple[mjx.Data, jax.Array]:
         """`decimation` physics steps towards joint targets; returns data and mean sum|tau qdot| (W)."""
@@ -349,6 +362,18 @@ def _physics_ok(data: mjx.Data) -> jax.Array:
     """False for a non-finite or diverged state (huge but finite velocities poison the batch too)."""
     finite = jnp.isfinite(data.qpos).all() & jnp.isfinite(data.qvel).all()
     return finite & (jnp.abs(data.qvel) < MAX_PLAUSIBLE_QVEL).all()
+
+
+def _with_frictionloss_rows(robot: RobotModel, bounds: tuple[float, float] | None) -> mujoco.MjModel:
+    """The robot's model, copied with friction loss on its actuated joints where `bounds` may draw some:
+    MJX sizes its constraint rows from which dofs have friction loss when the model is put on the
+    device, so a joint compiled without any would ignore the per-env value."""
+    m = robot.mj_model
+    if bounds is None or bounds[1] <= 0 or (m.dof_frictionloss[robot.qvel_adr] > 0).all():
+        return m
+    m = copy.deepcopy(m)
+    m.dof_frictionloss[robot.qvel_adr] = bounds[1]
+    return m
 
 
 def _uniform(key: jax.Array, bounds: tuple[float, float]) -> jax.Array:
