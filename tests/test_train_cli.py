@@ -187,3 +187,25 @@ def test_run_info_commit_can_be_named(monkeypatch):
 
     monkeypatch.setenv("AERLOCO_COMMIT", "abc1234")
     assert run_info(["train"])["commit"] == "abc1234"
+
+
+def test_envs_start_and_resume_at_random_points_of_their_episodes(two_runs, tmp_path):
+    import shutil
+
+    from aerloco.config import apply_overrides
+    from aerloco.runner import Trainer, load_config
+
+    cfg = load_config(two_runs / "a" / "config.yaml")
+    length = round(cfg.env.episode_length_s / cfg.env.control_dt_s)  # 1000 control steps
+
+    def steps(trainer):
+        return np.asarray(trainer.state.env_state.memory.step_count)
+
+    fresh = steps(Trainer(cfg, tmp_path / "fresh"))
+    run = shutil.copytree(two_runs / "a", tmp_path / "a")  # resuming writes to the run folder
+    resumed = steps(Trainer(cfg, run, resume=True))
+    for s in (fresh, resumed):
+        assert s.min() >= 0 and s.max() < length and len(set(s.tolist())) == 8  # 8 envs, all apart
+    assert not np.array_equal(fresh, resumed)
+    off = apply_overrides(cfg, ["run.random_initial_episode_progress=false"])
+    np.testing.assert_array_equal(steps(Trainer(off, tmp_path / "off")), 0)

@@ -216,6 +216,10 @@ class Trainer:
             self.ckpt_dir.mkdir(exist_ok=True)
             save_config(cfg, run_dir / "config.yaml")
             checkpoint.atomic_write_bytes(run_dir / "run.json", json.dumps(info, indent=1).encode())
+        if cfg.run.random_initial_episode_progress:
+            # Its own stream, reproducible per starting iteration (a resume draws afresh).
+            key = jax.random.fold_in(jax.random.fold_in(key, int(state.iteration)), 1)
+            state = state._replace(env_state=self.env.with_random_episode_progress(state.env_state, key))
         self.state = ppo.shard_train_state(state)
         self.iteration_fn = ppo.make_train_iteration(self.env, cfg.ppo)
 

@@ -31,6 +31,8 @@ class RunConfig:
     keep_last: int = 3  # checkpoints kept besides the best one
     log_interval: int = 10  # iterations between console summaries
     time_limit_s: float = 0.0  # stop (with a checkpoint) after this much wall time; 0 = no limit
+    # Start (and resume) each env at a random point of its episode, as rsl_rl's init_at_random_ep_len.
+    random_initial_episode_progress: bool = True
 
     def __post_init__(self) -> None:
         for name in ("max_iterations", "save_interval", "keep_last", "log_interval"):

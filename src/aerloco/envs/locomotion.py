@@ -112,6 +112,13 @@ class LocomotionEnv:
         false = jnp.zeros(self.num_envs, bool)
         return EnvState(data, obs, critic, zeros, false, false, metrics, memory, ranges, reward)
 
+    def with_random_episode_progress(self, state: EnvState, key: jax.Array) -> EnvState:
+        """`state` with each env's step count drawn from {0, ..., episode_length - 1}, as rsl_rl's
+        `init_at_random_ep_len`: time-outs then spread over the episode instead of every env of a fresh
+        (or resumed) batch resetting in the same step, one episode length apart."""
+        steps = jax.random.randint(key, (self.num_envs,), 0, self.episode_length, jnp.int32)
+        return state._replace(memory=state.memory._replace(step_count=steps))
+
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step of every env; `action` [N, J]. Finished envs come back reset."""
         out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None, None))(
