@@ -140,3 +140,16 @@ def test_fast_video_leaves_out_shadows_and_reflections(go2_visual, tmp_path):
     # Measured mean pixel values 83.7 (full) and 72.4 (fast): the shadow and the floor's reflection.
     assert frames["full"].mean() - frames["fast"].mean() > 5.0
     assert m.vis.quality.offsamples == 4  # the model is left as it was
+
+
+def test_eval_env_takes_the_nominal_joints_not_training_randomisation():
+    from aerloco.analysis.rollout import eval_env_config
+    from aerloco.envs.config import EnvConfig, RandomizationConfig
+    from aerloco.robots import PhysicsConfig
+
+    rand = RandomizationConfig(joint_damping_nm_s_per_rad=(0, 2), joint_frictionloss_nm=(0, 0.2))
+    trained = EnvConfig(randomization=rand, physics=PhysicsConfig(joint_damping_nm_s_per_rad=2.0))
+    env = eval_env_config(trained, num_envs=4, duration_s=5.0)
+    assert env.randomization.joint_damping_nm_s_per_rad is None
+    assert env.randomization.joint_frictionloss_nm is None
+    assert env.physics == trained.physics  # so `--set env.physics.joint_damping_nm_s_per_rad=...` decides
