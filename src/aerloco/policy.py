@@ -43,14 +43,19 @@ def _template(cfg: TaskConfig, obs_size: int, critic_size: int, action_size: int
     return {"params": params, "obs_norm": norm}
 
 
+# A policy folder's weights: actor, std, critic and observation normaliser; no critic normaliser, which
+# only a run's checkpoints keep.
+POLICY_FILE = "policy.npz"
+
+
 def policy_file(folder: Path) -> Path:
     """The file a policy is read from: a policy folder's policy.npz, else a run's latest checkpoint.
 
     The latest, not best.npz: the curriculum makes later commands harder, so the highest episode return
     often comes from a policy trained on a narrower speed range.
     """
-    if (folder / "policy.npz").is_file():
-        return folder / "policy.npz"
+    if (folder / POLICY_FILE).is_file():
+        return folder / POLICY_FILE
     ckpts = checkpoint.list_checkpoints(folder / "checkpoints")
     if ckpts:
         return ckpts[-1]
@@ -89,7 +94,7 @@ def save_policy(folder: Path, policy: Policy) -> Path:
 
     folder.mkdir(parents=True, exist_ok=True)
     save_config(policy.cfg, folder / "config.yaml")
-    out = folder / "policy.npz"
+    out = folder / POLICY_FILE
     tree = {"params": policy.params, "obs_norm": policy.obs_norm}
     checkpoint.save(
         out, jax.tree.map(np.asarray, tree), {"task": policy.cfg.task, "iteration": policy.iteration}

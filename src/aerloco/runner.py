@@ -114,7 +114,7 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
     experiment (other reward, commands or physics) that starts from a trained policy. A policy folder keeps
     no critic normaliser; a fresh one holds the first rollout's statistics from the second iteration on.
     """
-    from aerloco.policy import policy_file
+    from aerloco.policy import POLICY_FILE, policy_file
 
     if not folder.is_dir():
         raise FileNotFoundError(f"--init-from {folder} is not a folder (expected a run or policy folder)")
@@ -128,7 +128,7 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
         )
     path = policy_file(folder)
     template = {"params": state.params, "obs_norm": state.obs_norm}
-    if path.name != "policy.npz":  # a run's checkpoint; `policy.save_policy` writes no critic normaliser
+    if path.name != POLICY_FILE:  # a run's checkpoint, which also keeps the critic normaliser
         template["critic_obs_norm"] = state.critic_obs_norm
     saved, meta = checkpoint.load(path, template)
     state = state._replace(**saved)
