@@ -43,6 +43,8 @@ CASES = {
     "track_ang_vel_z_exp": np.exp(-(0.5**2) / 0.25),
     # power = |4*2| + |5*-3| = 23 W; scale = 1000 * max(1.0, .2) + 500 * max(0.5, .2) = 1250
     "energy_adaptive": np.exp(-23.0 / 1250.0),
+    # alpha = 0.3295 / max(1.5, 0.1) + 0.6791 = 0.89877 at the 1.5 m/s command; the same 23 W over 300 W
+    "energy_command_weighted": (0.3295 / 1.5 + 0.6791) * np.exp(-23.0 / 300.0),
     "mech_power_l1": 23.0,
     "lin_vel_z_l2": 0.01,
     "ang_vel_xy_l2": 0.09 + 0.16,
@@ -108,6 +110,22 @@ def test_energy_reward_of_power_is_the_same_term():
     vel, tau = np.array([[1.0, 1.0]]), np.array([[100.0, 100.0]])
     same = energy_reward(vel, tau, np.array([1.0]), np.array([-0.5]))
     np.testing.assert_allclose(energy_reward_of_power(np.array([200.0]), 1.0, -0.5), same)
+
+
+def test_command_weighted_energy_clips_the_command_and_reads_its_config():
+    standing = inputs(command=np.array([0.0, 0.3, 0.0]))
+    # alpha = 0.3295 / 0.1 + 0.6791 = 3.9741 for a zero forward command, whatever v_y asks
+    assert float(TERMS["energy_command_weighted"](standing)) == pytest.approx(3.9741 * np.exp(-23.0 / 300.0))
+    cfg = RewardConfig(
+        weights={"energy_command_weighted": 1.0},
+        energy_fixed_sigma_w=23.0,
+        energy_alpha_slope_mps=1.0,
+        energy_alpha_offset=0.5,
+        energy_alpha_clip_mps=2.0,
+    )
+    _, terms = reward_and_terms(cfg.params(), inputs(), 0.02)
+    # alpha = 1 / max(1.5, 2) + 0.5 = 1.0; exp(-23 / 23); times dt 0.02
+    assert float(terms["energy_command_weighted"]) == pytest.approx(0.02 * np.exp(-1.0), rel=1e-6)
 
 
 def test_aer_combine():

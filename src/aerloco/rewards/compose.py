@@ -32,6 +32,11 @@ class RewardConfig:
     energy_sigma_ang: float = 500.0  # W per (rad/s) of |w_z|
     energy_clip_lin_mps: float = 0.2  # |v_x| floor in the energy scale
     energy_clip_ang_radps: float = 0.2  # |w_z| floor in the energy scale
+    # energy_command_weighted: alpha(v_cmd) exp(-P / sigma), alpha = slope / max(|v_cmd,x|, clip) + offset
+    energy_fixed_sigma_w: float = 300.0  # W
+    energy_alpha_slope_mps: float = 0.3295  # m/s
+    energy_alpha_offset: float = 0.6791  # dimensionless
+    energy_alpha_clip_mps: float = 0.1  # |v_cmd,x| floor
     soft_joint_limit_factor: float = 1.0  # dof_pos_limits acts outside this fraction of the range
     clip_negative_total: bool = False  # legged_gym's only_positive_rewards: a step's reward is >= 0
 
@@ -75,6 +80,10 @@ class RewardParams(NamedTuple):
     energy_sigma_ang: Array
     energy_clip_lin_mps: Array
     energy_clip_ang_radps: Array
+    energy_fixed_sigma_w: Array
+    energy_alpha_slope_mps: Array
+    energy_alpha_offset: Array
+    energy_alpha_clip_mps: Array
     soft_joint_limit_factor: Array
 
 
@@ -105,6 +114,12 @@ def evaluate_terms(p: RewardParams, x: RewardInputs) -> dict[str, Array]:
             "sigma_ang": p.energy_sigma_ang,
             "clip_lin": p.energy_clip_lin_mps,
             "clip_ang": p.energy_clip_ang_radps,
+        },
+        "energy_command_weighted": {
+            "sigma_w": p.energy_fixed_sigma_w,
+            "alpha_slope_mps": p.energy_alpha_slope_mps,
+            "alpha_offset": p.energy_alpha_offset,
+            "alpha_clip_mps": p.energy_alpha_clip_mps,
         },
     }
     return {n: term(x, **kwargs.get(n, {})) for n, term in TERMS.items()}

@@ -107,6 +107,25 @@ def energy_adaptive(x: RewardInputs, **sigmas: float) -> Array:
     )
 
 
+def energy_command_weighted(
+    x: RewardInputs,
+    sigma_w: float = 300.0,
+    alpha_slope_mps: float = 0.3295,
+    alpha_offset: float = 0.6791,
+    alpha_clip_mps: float = 0.1,
+) -> Array:
+    """The official code's earlier adaptive energy term (`energy_dep`): a fixed-scale energy reward
+    weighted by the commanded forward speed.
+
+    alpha(v_cmd,x) * exp(-sum_j |tau_j qdot_j| / sigma_w), alpha = slope / max(|v_cmd,x|, clip) + offset:
+    the default fit gives 1.34 at 0.5 m/s, 1.01 at 1 and 0.81 at 2.5, so slow commands pay most for
+    saving energy. Returns [N].
+    """
+    xp = _xp(x.command, x.joint_vel)
+    alpha = alpha_slope_mps / xp.maximum(xp.abs(x.command[..., 0]), alpha_clip_mps) + alpha_offset
+    return alpha * xp.exp(-mech_power_l1(x) / sigma_w)
+
+
 def mech_power_l1(x: RewardInputs) -> Array:
     """sum_j |tau_j qdot_j| (W): the fixed energy penalty of the baselines."""
     return _xp(x.joint_vel).abs(x.joint_torque * x.joint_vel).sum(axis=-1)
@@ -191,6 +210,7 @@ TERMS: dict[str, Callable[..., Array]] = {
         track_lin_vel_xy_exp,
         track_ang_vel_z_exp,
         energy_adaptive,
+        energy_command_weighted,
         mech_power_l1,
         lin_vel_z_l2,
         ang_vel_xy_l2,

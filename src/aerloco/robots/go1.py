@@ -1,5 +1,7 @@
 """Unitree Go1 as in walk-these-ways (the paper's Go1 setting): the Go2's standing pose and action scale
-(the same Unitree joint convention) with Kp 20, Kd 0.5."""
+(the same Unitree joint convention) with Kp 20, Kd 0.5. Not modelled: walk-these-ways halves the hip
+joints' action scale and drives the joints through an actuator network; here one scale and a PD servo
+serve every joint, as for the Go2."""
 
 import dataclasses
 
