@@ -24,6 +24,10 @@ CASES = [
         ["train", "--set", "env.randomization.joint_damping_nm_s_per_rad=[2, 1]"],
         "randomization.joint_damping_nm_s_per_rad must be (low, high) with 0 <= low <= high, got (2.0, 1.0)",
     ),
+    (
+        ["train", "--set", "env.observations.history_steps=0"],
+        "observations.history_steps must be an integer >= 1, got 0",
+    ),
     (["train", "--set", "seed"], "override 'seed' is not key=value"),
     (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
     (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),

@@ -10,8 +10,9 @@ import numpy as np
 HIDDEN = (64, 32)  # small: these tests check plumbing and numerics, not locomotion
 
 
-def make_policy(folder: Path, normalizer: bool = True):
-    """An untrained go2-aer/seed policy saved to `folder` and loaded back through `load_policy`.
+def make_policy(folder: Path, normalizer: bool = True, observations=None):
+    """An untrained go2-aer/seed policy saved to `folder` and loaded back through `load_policy`;
+    `observations` (an `ObservationConfig`) replaces the default policy observation.
 
     The normaliser gets spread-out mean/var and one zero-variance feature, so the in-graph normalisation
     (including its eps) is exercised rather than the identity.
@@ -30,7 +31,9 @@ def make_policy(folder: Path, normalizer: bool = True):
         cfg.ppo, actor_hidden=HIDDEN, critic_hidden=(32,), empirical_normalization=normalizer
     )
     cfg = dataclasses.replace(cfg, ppo=ppo)
-    obs, joints = policy_size(12), 12
+    if observations is not None:
+        cfg = dataclasses.replace(cfg, env=dataclasses.replace(cfg.env, observations=observations))
+    obs, joints = policy_size(12, cfg.env.observations), 12
     params = init_params(jax.random.PRNGKey(3), obs, critic_size(joints, 4), joints, HIDDEN, (32,))
     obs_norm = None
     if normalizer:

@@ -121,7 +121,12 @@ def test_manifest_rejects_inconsistent_fields(exported, tmp_path):
     doc["observation"][0]["size"] = 4
     bad = tmp_path / "policy.json"
     bad.write_text(json.dumps(doc))
-    with pytest.raises(ManifestError, match="observation sizes sum to 49"):
+    with pytest.raises(ManifestError, match="observation_history_steps give 49"):
+        load_manifest(bad)
+    doc["observation"][0]["size"] = 3
+    doc["observation_history_steps"] = 2  # 2 x 48 frames are not the 48 entries observation_size says
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ManifestError, match="give 96, observation_size says 48"):
         load_manifest(bad)
     del doc["joint_names"]
     bad.write_text(json.dumps(doc))

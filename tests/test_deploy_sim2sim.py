@@ -49,7 +49,7 @@ def test_observation_matches_env(go2_model, manifest):
     import jax.numpy as jnp
 
     from aerloco.deploy.sim2sim import observation_terms, policy_observation
-    from aerloco.envs.config import NoiseConfig
+    from aerloco.envs.config import NoiseConfig, ObservationConfig
     from aerloco.envs.observations import observe
 
     rng = np.random.default_rng(1)
@@ -62,7 +62,7 @@ def test_observation_matches_env(go2_model, manifest):
     command, last_action = np.array([0.7, 0.0, 0.0]), rng.standard_normal(12)
     env = SimpleNamespace(
         robot=go2_model,
-        cfg=SimpleNamespace(noise=NoiseConfig(enabled=False)),
+        cfg=SimpleNamespace(noise=NoiseConfig(enabled=False), observations=ObservationConfig()),
         _qpos_adr=jnp.asarray(go2_model.qpos_adr),
         _qvel_adr=jnp.asarray(go2_model.qvel_adr),
         _default_q=jnp.asarray(go2_model.default_joint_pos_rad, jnp.float32),
@@ -152,6 +152,31 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
     assert meta["task"] == "go2-aer" and meta["duration_s"] == 2.0 and meta["warmup_s"] == 0.5
     (trace,) = meta["per_speed"]
     assert (trace["fall_time_s"] is None) == (speed["survival"] == 1.0)
+
+
+def test_stack_frames_fills_then_shifts():
+    from aerloco.deploy.sim2sim import stack_frames
+
+    first = stack_frames(None, np.array([1.0, 2.0]), 3)
+    np.testing.assert_array_equal(first, [1, 2, 1, 2, 1, 2])
+    np.testing.assert_array_equal(stack_frames(first, np.array([3.0, 4.0]), 3), [1, 2, 1, 2, 3, 4])
+
+
+def test_sim2sim_runs_a_proprioceptive_history_policy(tmp_path):
+    from aerloco.deploy.manifest import load_manifest
+    from aerloco.deploy.onnx_export import export_onnx
+    from aerloco.deploy.sim2sim import run_sim2sim
+    from aerloco.envs.config import ObservationConfig
+
+    obs_cfg = ObservationConfig(base_lin_vel=False, history_steps=2)
+    export_onnx(make_policy(tmp_path / "run", observations=obs_cfg), tmp_path / "export")
+    manifest = load_manifest(tmp_path / "export" / "policy.json")
+    assert manifest.observation[0].name == "base_ang_vel" and manifest.frame_size == 45
+    assert manifest.history_steps == 2 and manifest.observation_size == 90
+    doc = json.loads((tmp_path / "export" / "policy.json").read_text())
+    assert doc["observation_history_steps"] == 2 and doc["observation_size"] == 90
+    result = run_sim2sim(tmp_path / "export", [0.5], duration_s=0.2, warmup_s=0.0, out_dir=None)
+    assert result.rollouts[0].base_vx.shape == (1, 10)  # the 90-entry ONNX input was fed every step
 
 
 def _parse(argv: list[str]) -> argparse.Namespace:

@@ -215,3 +215,38 @@ def test_unrandomised_joints_keep_the_physics_constant(go2_model, env):
     # Not replaced at all: the step compiles to the program it was before randomisation existed.
     m = env._model_for(jax.tree.map(lambda x: x[0], memory))
     assert m.dof_damping is env.mx.dof_damping and m.dof_frictionloss is env.mx.dof_frictionloss
+
+
+def test_proprioceptive_history_observation(go2_model):
+    from aerloco.envs.config import NoiseConfig, ObservationConfig
+
+    cfg = EnvConfig(
+        num_envs=2,
+        episode_length_s=2.0,
+        noise=NoiseConfig(enabled=False),  # so every frame equals the critic's clean one
+        observations=ObservationConfig(base_lin_vel=False, history_steps=3),
+    )
+    env = LocomotionEnv(go2_model, cfg, aer_seed())
+    d = 48 - 3  # a frame without the base linear velocity
+    assert env.obs_size == 3 * d and env.critic_obs_size == 56
+
+    def frame(state):  # the critic's full clean frame without its leading base_lin_vel
+        return np.asarray(state.critic_obs[:, 3:48])
+
+    state = env.reset(jax.random.PRNGKey(0))
+    obs = np.asarray(state.obs)
+    assert obs.shape == (2, 135)
+    for k in range(3):  # a reset fills the history with its first frame
+        np.testing.assert_array_equal(obs[:, k * d : (k + 1) * d], frame(state))
+    step = jax.jit(env.step)
+    moved = step(state, jnp.full((2, 12), 0.5))
+    np.testing.assert_array_equal(np.asarray(moved.obs[:, : 2 * d]), obs[:, d:])
+    np.testing.assert_array_equal(np.asarray(moved.obs[:, 2 * d :]), frame(moved))
+    assert not np.array_equal(frame(moved), frame(state))
+    # Env 0 flips and is reset: its history restarts from its new frame; env 1's shifts on.
+    upside_down = jnp.array([0.0, 1.0, 0.0, 0.0])
+    qpos = moved.data.qpos.at[0, 3:7].set(upside_down).at[0, 2].set(0.05)
+    after = step(moved._replace(data=moved.data.replace(qpos=qpos)), jnp.zeros((2, 12)))
+    assert after.terminated.tolist() == [True, False]
+    np.testing.assert_array_equal(np.asarray(after.obs[0]), np.tile(frame(after)[0], 3))
+    np.testing.assert_array_equal(np.asarray(after.obs[1, : 2 * d]), np.asarray(moved.obs[1, d:]))

@@ -75,9 +75,8 @@ def load_policy(folder: str | Path) -> Policy:
     path = policy_file(folder)
     robot = ROBOTS[cfg.robot]
     joints = _num_joints(cfg)
-    template = _template(
-        cfg, observations.policy_size(joints), observations.critic_size(joints, len(robot.foot_geoms)), joints
-    )
+    obs_size = observations.policy_size(joints, cfg.env.observations)
+    template = _template(cfg, obs_size, observations.critic_size(joints, len(robot.foot_geoms)), joints)
     saved, meta = checkpoint.load(path, template)
     return Policy(cfg, saved["params"], saved["obs_norm"], path, int(meta.get("iteration", -1)))
 

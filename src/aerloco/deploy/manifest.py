@@ -8,7 +8,8 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     default_joint_pos_rad [J], action_scale_rad, action_formula,
     kp_nm_per_rad [J], kd_nm_s_per_rad [J], torque_limit_nm [J], pd_formula,
     control_dt_s, physics_dt_s, decimation,
-    observation: [{name, size, scale, unit}, ...] in input order, observation_size, action_size,
+    observation: [{name, size, scale, unit}, ...] of one frame in input order,
+    observation_history_steps (frames stacked, oldest first), observation_size, action_size,
     observation_notes, onnx: {file, input, output, opset, normalization},
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
@@ -40,7 +41,9 @@ PD_FORMULA = "tau = clip(kp * (q_target - q) - kd * qdot, -torque_limit, torque_
 OBSERVATION_NOTES = (
     "raw values, SI units, body frame; obs = concat(scale * term) in this order. joint_pos_rel = q - default "
     "and joint_vel_rel = qdot in joint_names order; velocity_command = [v_x m/s, v_y m/s, yaw rate rad/s]; "
-    "last_action = the previous raw network output (0 at start). The ONNX graph normalises internally."
+    "last_action = the previous raw network output (0 at start). The input is the last "
+    "observation_history_steps such frames, oldest first; after a reset every one is the first frame. "
+    "The ONNX graph normalises internally."
 )
 
 # Units of the terms of `aerloco.envs.observations.POLICY_LAYOUT`; a term missing here fails the export, so
@@ -91,7 +94,8 @@ class PolicyManifest:
     control_dt_s: float
     physics_dt_s: float
     decimation: int
-    observation: tuple[ObsTerm, ...]
+    observation: tuple[ObsTerm, ...]  # one frame
+    history_steps: int = 1
     normalization: str = ""
     opset: int = 0
     training_physics: Mapping[str, Any] = field(default_factory=dict)
@@ -101,8 +105,12 @@ class PolicyManifest:
         return len(self.joint_names)
 
     @property
-    def observation_size(self) -> int:
+    def frame_size(self) -> int:
         return sum(t.size for t in self.observation)
+
+    @property
+    def observation_size(self) -> int:
+        return self.frame_size * self.history_steps
 
 
 def source_label(path: Path) -> str:
@@ -122,7 +130,8 @@ def manifest_from_training(
 
     cfg, spec = policy.cfg, robot.spec
     j = robot.num_joints
-    unknown = [n for n, _ in policy_layout(j) if n not in OBSERVATION_UNITS]
+    obs_cfg = cfg.env.observations
+    unknown = [n for n, _ in policy_layout(j, obs_cfg) if n not in OBSERVATION_UNITS]
     if unknown:
         raise ManifestError(f"observation terms {unknown} have no unit in aerloco.deploy.manifest")
     phys = cfg.env.physics
@@ -147,7 +156,8 @@ def manifest_from_training(
         physics_dt_s=float(phys.timestep_s),
         decimation=int(cfg.env.decimation),
         # Scale 1: the env feeds unscaled SI values and the normaliser inside the graph does the rest.
-        observation=tuple(ObsTerm(n, s, 1.0, OBSERVATION_UNITS[n]) for n, s in policy_layout(j)),
+        observation=tuple(ObsTerm(n, s, 1.0, OBSERVATION_UNITS[n]) for n, s in policy_layout(j, obs_cfg)),
+        history_steps=obs_cfg.history_steps,
         normalization=normalization,
         opset=opset,
         training_physics={
@@ -201,6 +211,7 @@ def manifest_to_dict(m: PolicyManifest) -> dict[str, Any]:
         "observation": [
             {"name": t.name, "size": t.size, "scale": t.scale, "unit": t.unit} for t in m.observation
         ],
+        "observation_history_steps": m.history_steps,
         "observation_size": m.observation_size,
         "action_size": m.num_joints,
         "observation_notes": OBSERVATION_NOTES,
@@ -240,6 +251,7 @@ def manifest_from_dict(doc: Mapping[str, Any]) -> PolicyManifest:
                 ObsTerm(str(t["name"]), int(t["size"]), float(t["scale"]), str(t.get("unit", "")))
                 for t in doc["observation"]
             ),
+            history_steps=int(doc.get("observation_history_steps", 1)),
             normalization=str(doc.get("onnx", {}).get("normalization", "")),
             opset=int(doc.get("onnx", {}).get("opset", 0)),
             training_physics=dict(doc.get("training_physics", {})),
@@ -259,10 +271,12 @@ def _check(m: PolicyManifest, doc: Mapping[str, Any]) -> None:
             raise ManifestError(
                 f"policy.json {name} has {len(getattr(m, name))} entries, joint_names has {j}"
             )
+    if m.history_steps < 1:
+        raise ManifestError(f"policy.json observation_history_steps must be >= 1, got {m.history_steps}")
     if "observation_size" in doc and int(doc["observation_size"]) != m.observation_size:
         raise ManifestError(
-            f"policy.json observation sizes sum to {m.observation_size}, observation_size says "
-            f"{doc['observation_size']}"
+            f"policy.json observation sizes x observation_history_steps give {m.observation_size}, "
+            f"observation_size says {doc['observation_size']}"
         )
     if m.decimation < 1 or m.physics_dt_s <= 0:
         raise ManifestError(

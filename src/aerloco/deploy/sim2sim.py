@@ -51,7 +51,7 @@ from aerloco.deploy.manifest import (
 )
 from aerloco.envs.observations import POLICY_LAYOUT
 
-# The env's observation terms, in the order it concatenates them; sim2sim rebuilds exactly these.
+# The env's observation terms, in the order it concatenates them; sim2sim builds a frame of any of them.
 SUPPORTED_OBSERVATION = tuple(name for name, _ in POLICY_LAYOUT)
 INIT_FOOT_CLEARANCE_M = 0.005  # the env's start: standing pose, feet 5 mm above the floor
 RESULTS_FILE = "results.json"
@@ -168,6 +168,14 @@ def policy_observation(manifest: PolicyManifest, terms: dict[str, np.ndarray]) -
         parts.append(t.scale * value)
     obs = np.concatenate(parts)
     return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
+
+
+def stack_frames(previous: np.ndarray | None, frame: np.ndarray, history_steps: int) -> np.ndarray:
+    """The policy input [H * D]: `previous` shifted by one frame with `frame` [D] appended, or, at the
+    start (`previous` None), `frame` repeated H times, as the env fills its history at a reset."""
+    if previous is None:
+        return np.tile(frame, history_steps)
+    return np.concatenate([previous[frame.shape[0] :], frame])
 
 
 # ----------------------------------------------------------------------------------------------- the model
@@ -371,11 +379,13 @@ def rollout_speed(
     d = standing_data(sim, default)
     last_action = np.zeros(j)
     fall_step, reason, leg_steps = None, None, 0
+    obs = None
     for t in range(steps):
-        obs = policy_observation(
+        frame = policy_observation(
             manifest,
             observation_terms(d.qpos, d.qvel, sim.qpos_adr, sim.qvel_adr, default, command, last_action),
         )
+        obs = stack_frames(obs, frame, manifest.history_steps)
         action = np.asarray(act(obs), np.float64).reshape(j)
         action = np.where(np.isfinite(action), action, 0.0)  # as the env does
         q_target = default + manifest.action_scale_rad * action
@@ -461,10 +471,11 @@ def run_sim2sim(
     if duration_s <= 0 or not 0 <= warmup_s < duration_s:
         raise ValueError(f"need duration_s > 0 and 0 <= warmup_s < duration_s, got {duration_s}, {warmup_s}")
     manifest = load_manifest(json_path)
-    names = tuple(t.name for t in manifest.observation)
-    if names != SUPPORTED_OBSERVATION:
+    unknown = [t.name for t in manifest.observation if t.name not in SUPPORTED_OBSERVATION]
+    if unknown:
         raise ValueError(
-            f"policy.json observation {names} is not the layout sim2sim builds: {SUPPORTED_OBSERVATION}"
+            f"policy.json observation terms {unknown} are not among those sim2sim builds: "
+            f"{SUPPORTED_OBSERVATION}"
         )
     sim = build_sim_model(manifest, physics_dt_s, training_joints)
     act = onnx_actor(onnx_path)

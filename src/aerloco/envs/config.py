@@ -48,6 +48,19 @@ class NoiseConfig:
 
 
 @dataclass(kw_only=True, frozen=True)
+class ObservationConfig:
+    """What the policy observes; the critic always sees the current full frame and the privileged terms.
+
+    The default is Isaac Lab's velocity task. `base_lin_vel=False` with `history_steps` > 1 is the
+    official AER code's (walk-these-ways') proprioceptive policy: no base velocity, which a robot has
+    no sensor for, but the last frames stacked, from which the policy infers its speed.
+    """
+
+    base_lin_vel: bool = True  # include the body-frame base linear velocity (3 entries per frame)
+    history_steps: int = 1  # frames stacked, oldest first; a reset fills them with its first frame
+
+
+@dataclass(kw_only=True, frozen=True)
 class RandomizationConfig:
     """Domain randomisation, sampled per env at every reset."""
 
@@ -75,6 +88,7 @@ class EnvConfig:
     commands: CommandConfig = field(default_factory=CommandConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
     noise: NoiseConfig = field(default_factory=NoiseConfig)
+    observations: ObservationConfig = field(default_factory=ObservationConfig)
     randomization: RandomizationConfig = field(default_factory=RandomizationConfig)
     foot_contact_height_m: float = 0.003  # a foot whose sphere bottom is below this is in stance
     body_contact_height_m: float = 0.0  # a non-colliding geom whose lowest point is below this touches
@@ -109,6 +123,10 @@ class EnvConfig:
         }.items():
             if not 0.0 <= share <= 1.0:
                 raise ValueError(f"{name} must be in [0, 1], got {share}")
+        if self.observations.history_steps < 1:
+            raise ValueError(
+                f"observations.history_steps must be an integer >= 1, got {self.observations.history_steps}"
+            )
         if c.slow_forward_max_mps <= 0:
             raise ValueError(f"commands.slow_forward_max_mps must be > 0, got {c.slow_forward_max_mps}")
 

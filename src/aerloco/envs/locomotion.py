@@ -47,7 +47,7 @@ class Memory(NamedTuple):
 
 class EnvState(NamedTuple):
     data: mjx.Data  # [N] physics state
-    obs: jax.Array  # [N, 48] policy observation
+    obs: jax.Array  # [N, H * D] policy observation: H frames of D (48 by default), oldest first
     critic_obs: jax.Array  # [N, 56]
     reward: jax.Array  # [N]
     terminated: jax.Array  # [N] bool: failure (no bootstrap)
@@ -68,7 +68,7 @@ class LocomotionEnv:
         self.mx = mjx.put_model(m)
         self.num_envs = cfg.num_envs
         self.action_size = robot.num_joints
-        self.obs_size = observations.policy_size(robot.num_joints)
+        self.obs_size = observations.policy_size(robot.num_joints, cfg.observations)
         self.critic_obs_size = observations.critic_size(robot.num_joints, len(robot.foot_geom_ids))
         self.episode_length = cfg.episode_length_steps
         self.dt = cfg.control_dt_s
@@ -106,7 +106,8 @@ class LocomotionEnv:
         ranges = commands.initial_ranges(self.cfg.commands)
         keys = jax.random.split(key, self.num_envs)
         data, memory = jax.vmap(self._reset_one, in_axes=(0, None))(keys, ranges)
-        obs, critic = jax.vmap(self._observe)(data, memory)
+        frame, critic = jax.vmap(self._observe)(data, memory)
+        obs = jnp.tile(frame, (1, self.cfg.observations.history_steps))
         zeros = jnp.zeros(self.num_envs)
         metrics = {k: zeros for k in self.metric_names()}
         false = jnp.zeros(self.num_envs, bool)
@@ -121,8 +122,8 @@ class LocomotionEnv:
 
     def step(self, state: EnvState, action: jax.Array) -> EnvState:
         """One control step of every env; `action` [N, J]. Finished envs come back reset."""
-        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, None, None))(
-            state.data, state.memory, action, state.command_ranges, state.reward_params
+        out = jax.vmap(self._step_one, in_axes=(0, 0, 0, 0, None, None))(
+            state.data, state.memory, state.obs, action, state.command_ranges, state.reward_params
         )
         data, memory, obs, critic, reward, terminated, time_out, metrics = out
         return state._replace(
@@ -220,7 +221,7 @@ class LocomotionEnv:
             data, power = jax.lax.scan(substep, data, None, length=self.cfg.decimation)
         return data, power.mean()
 
-    def _step_one(self, data, memory: Memory, action, ranges, reward_params: RewardParams):
+    def _step_one(self, data, memory: Memory, obs, action, ranges, reward_params: RewardParams):
         rb = self.robot
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         m = self._model_for(memory)
@@ -250,7 +251,11 @@ class LocomotionEnv:
         }
         reward = jnp.where(finite, reward, 0.0)
         data, memory = self._reset_where(terminated | time_out, data, memory, ranges)
-        obs, critic = self._observe(data, memory)
+        frame, critic = self._observe(data, memory)
+        if self.cfg.observations.history_steps > 1:
+            obs = observations.stack_history(obs, frame, terminated | time_out)
+        else:
+            obs = frame
         return data, memory, obs, critic, reward, terminated, time_out, metrics
 
     def _maybe_push(self, data: mjx.Data, memory: Memory) -> mjx.Data:

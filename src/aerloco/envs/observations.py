@@ -1,9 +1,11 @@
 """Policy and critic observations.
 
-Policy (48 for 12 joints), in this order, body frame, SI units, unscaled (the policy normalises):
-base_lin_vel 3, base_ang_vel 3, projected_gravity 3, velocity_command 3, joint_pos_rel J,
-joint_vel_rel J, last_action J; each with optional uniform noise. The critic sees the same without
-noise plus privileged terms: foot contacts F, friction 1, added base mass 1, motor strength 1, base height 1.
+A policy frame (48 for 12 joints), in this order, body frame, SI units, unscaled (the policy normalises):
+base_lin_vel 3 (unless `ObservationConfig.base_lin_vel` is off), base_ang_vel 3, projected_gravity 3,
+velocity_command 3, joint_pos_rel J, joint_vel_rel J, last_action J; each with optional uniform noise.
+The policy observes `history_steps` frames, oldest first (the env stacks them). The critic sees the
+current full frame without noise plus privileged terms: foot contacts F, friction 1, added base mass 1,
+motor strength 1, base height 1.
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 from mujoco import mjx
+
+from aerloco.envs.config import ObservationConfig
 
 POLICY_LAYOUT = (
     ("base_lin_vel", 3),
@@ -25,17 +29,31 @@ POLICY_LAYOUT = (
 )
 
 
-def policy_layout(num_joints: int) -> list[tuple[str, int]]:
-    """[(name, size)] of the policy observation, in order."""
-    return [(n, num_joints if s is None else s) for n, s in POLICY_LAYOUT]
+def policy_layout(num_joints: int, cfg: ObservationConfig | None = None) -> list[tuple[str, int]]:
+    """[(name, size)] of one policy frame, in order."""
+    cfg = cfg or ObservationConfig()
+    full = [(n, num_joints if s is None else s) for n, s in POLICY_LAYOUT]
+    return [(n, s) for n, s in full if cfg.base_lin_vel or n != "base_lin_vel"]
 
 
-def policy_size(num_joints: int) -> int:
-    return sum(s for _, s in policy_layout(num_joints))
+def frame_size(num_joints: int, cfg: ObservationConfig | None = None) -> int:
+    return sum(s for _, s in policy_layout(num_joints, cfg))
+
+
+def policy_size(num_joints: int, cfg: ObservationConfig | None = None) -> int:
+    """Frame size x history steps."""
+    return frame_size(num_joints, cfg) * (cfg or ObservationConfig()).history_steps
 
 
 def critic_size(num_joints: int, num_feet: int) -> int:
-    return policy_size(num_joints) + num_feet + 4
+    return frame_size(num_joints) + num_feet + 4
+
+
+def stack_history(previous: jax.Array, frame: jax.Array, fresh: jax.Array) -> jax.Array:
+    """The next policy observation [H * D] of one env: `previous` [H * D] shifted by one frame with
+    `frame` [D] appended, or `frame` repeated H times where `fresh` (a reset) is true."""
+    repeated = jnp.tile(frame, previous.shape[-1] // frame.shape[-1])
+    return jnp.where(fresh, repeated, jnp.concatenate([previous[frame.shape[-1] :], frame]))
 
 
 class BaseState(NamedTuple):
@@ -61,7 +79,7 @@ def base_state(data: mjx.Data) -> BaseState:
 
 
 def observe(env, data: mjx.Data, memory) -> tuple[jax.Array, jax.Array]:
-    """(policy obs [48], critic obs [56]) of one env; non-finite entries become 0."""
+    """(policy frame [D], critic obs [56]) of one env; non-finite entries become 0."""
     base = base_state(data)
     rb = env.robot
     clean = jnp.concatenate(
@@ -83,6 +101,8 @@ def observe(env, data: mjx.Data, memory) -> tuple[jax.Array, jax.Array]:
         ]
     )
     critic = jnp.concatenate([clean, privileged])
+    if not env.cfg.observations.base_lin_vel:
+        noisy = noisy[3:]  # base_lin_vel leads the frame
     return jnp.nan_to_num(noisy, nan=0.0, posinf=0.0, neginf=0.0), jnp.nan_to_num(
         critic, nan=0.0, posinf=0.0, neginf=0.0
     )
@@ -90,7 +110,7 @@ def observe(env, data: mjx.Data, memory) -> tuple[jax.Array, jax.Array]:
 
 def _noise(cfg, num_joints: int, key: jax.Array) -> jax.Array:
     if not cfg.enabled:
-        return jnp.zeros(policy_size(num_joints))
+        return jnp.zeros(frame_size(num_joints))  # noise acts on the full frame
     scale = jnp.concatenate(
         [
             jnp.full(3, cfg.lin_vel_mps),
