@@ -250,3 +250,18 @@ def test_proprioceptive_history_observation(go2_model):
     assert after.terminated.tolist() == [True, False]
     np.testing.assert_array_equal(np.asarray(after.obs[0]), np.tile(frame(after)[0], 3))
     np.testing.assert_array_equal(np.asarray(after.obs[1, : 2 * d]), np.asarray(moved.obs[1, d:]))
+
+
+def test_with_command_sets_every_frames_command():
+    from aerloco.envs.config import ObservationConfig
+    from aerloco.envs.observations import with_command
+
+    command = jnp.array([[1.5, 0.0, -0.5]])
+    default = with_command(jnp.zeros((1, 48)), command, 12, ObservationConfig())
+    # base_lin_vel, base_ang_vel, projected_gravity (9 entries) precede the command
+    np.testing.assert_array_equal(np.flatnonzero(np.asarray(default[0])), [9, 11])
+    proprio = ObservationConfig(base_lin_vel=False, history_steps=3)
+    stacked = with_command(jnp.zeros((1, 135)), command, 12, proprio)
+    # without base_lin_vel the command starts at 6 in each 45-entry frame: 6, 51, 96 (and +2)
+    np.testing.assert_array_equal(np.flatnonzero(np.asarray(stacked[0])), [6, 8, 51, 53, 96, 98])
+    np.testing.assert_array_equal(np.asarray(stacked[0, 51:54]), [1.5, 0.0, -0.5])

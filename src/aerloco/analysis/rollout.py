@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aerloco.envs import observations
 from aerloco.envs.config import EnvConfig, NoiseConfig
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rewards.terms import TERMS, energy_reward_of_power
@@ -127,7 +128,8 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
     state = env.reset(key, reward)
     full = jnp.zeros((env.num_envs, 3)).at[:, 0].set(command_vx)
     memory = state.memory._replace(command=full)
-    state = state._replace(memory=memory, obs=state.obs.at[:, 9:12].set(full))
+    obs = observations.with_command(state.obs, full, env.robot.num_joints, env.cfg.observations)
+    state = state._replace(memory=memory, obs=obs)
 
     def body(carry, _):
         state, fell = carry
@@ -138,7 +140,7 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
             state.metrics["base_vx"],
             state.metrics["mech_power_w"],
             state.data.qpos,
-            state.obs[:, 5],  # measured body yaw rate (eval observations carry no noise)
+            state.critic_obs[:, 5],  # measured body yaw rate: the critic's frame is clean and full
             state.reward,
             # Every term, whatever its weight: the weights are inputs, the record's layout is fixed.
             {n: state.metrics[f"reward/{n}"] for n in TERMS},

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from mujoco import mjx
 
 from aerloco.envs.config import ObservationConfig
@@ -54,6 +55,16 @@ def stack_history(previous: jax.Array, frame: jax.Array, fresh: jax.Array) -> ja
     `frame` [D] appended, or `frame` repeated H times where `fresh` (a reset) is true."""
     repeated = jnp.tile(frame, previous.shape[-1] // frame.shape[-1])
     return jnp.where(fresh, repeated, jnp.concatenate([previous[frame.shape[-1] :], frame]))
+
+
+def with_command(obs: jax.Array, command: jax.Array, num_joints: int, cfg: ObservationConfig) -> jax.Array:
+    """`obs` [N, H * D] with the velocity_command of every frame replaced by `command` [N, 3]."""
+    layout = policy_layout(num_joints, cfg)
+    names = [n for n, _ in layout]
+    start = sum(s for _, s in layout[: names.index("velocity_command")])
+    d = frame_size(num_joints, cfg)
+    cols = np.array([h * d + start + k for h in range(cfg.history_steps) for k in range(3)])
+    return obs.at[:, cols].set(jnp.tile(command, (1, cfg.history_steps)))
 
 
 class BaseState(NamedTuple):
