@@ -154,12 +154,13 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
     assert (trace["fall_time_s"] is None) == (speed["survival"] == 1.0)
 
 
-def test_stack_frames_fills_then_shifts():
-    from aerloco.deploy.sim2sim import stack_frames
+def test_stack_history_fills_then_shifts_on_numpy_arrays():
+    from aerloco.envs.observations import stack_history
 
-    first = stack_frames(None, np.array([1.0, 2.0]), 3)
+    first = stack_history(np.zeros(6), np.array([1.0, 2.0]), True)
+    assert isinstance(first, np.ndarray)
     np.testing.assert_array_equal(first, [1, 2, 1, 2, 1, 2])
-    np.testing.assert_array_equal(stack_frames(first, np.array([3.0, 4.0]), 3), [1, 2, 1, 2, 3, 4])
+    np.testing.assert_array_equal(stack_history(first, np.array([3.0, 4.0]), False), [1, 2, 1, 2, 3, 4])
 
 
 def test_sim2sim_runs_a_proprioceptive_history_policy(tmp_path):

@@ -49,7 +49,7 @@ from aerloco.deploy.manifest import (
     PolicyManifest,
     load_manifest,
 )
-from aerloco.envs.observations import POLICY_LAYOUT
+from aerloco.envs.observations import POLICY_LAYOUT, stack_history
 
 # The env's observation terms, in the order it concatenates them; sim2sim builds a frame of any of them.
 SUPPORTED_OBSERVATION = tuple(name for name, _ in POLICY_LAYOUT)
@@ -168,14 +168,6 @@ def policy_observation(manifest: PolicyManifest, terms: dict[str, np.ndarray]) -
         parts.append(t.scale * value)
     obs = np.concatenate(parts)
     return np.nan_to_num(obs, nan=0.0, posinf=0.0, neginf=0.0).astype(np.float32)
-
-
-def stack_frames(previous: np.ndarray | None, frame: np.ndarray, history_steps: int) -> np.ndarray:
-    """The policy input [H * D]: `previous` shifted by one frame with `frame` [D] appended, or, at the
-    start (`previous` None), `frame` repeated H times, as the env fills its history at a reset."""
-    if previous is None:
-        return np.tile(frame, history_steps)
-    return np.concatenate([previous[frame.shape[0] :], frame])
 
 
 # ----------------------------------------------------------------------------------------------- the model
@@ -379,13 +371,13 @@ def rollout_speed(
     d = standing_data(sim, default)
     last_action = np.zeros(j)
     fall_step, reason, leg_steps = None, None, 0
-    obs = None
+    obs = np.zeros(manifest.observation_size, np.float32)
     for t in range(steps):
         frame = policy_observation(
             manifest,
             observation_terms(d.qpos, d.qvel, sim.qpos_adr, sim.qvel_adr, default, command, last_action),
         )
-        obs = stack_frames(obs, frame, manifest.history_steps)
+        obs = stack_history(obs, frame, t == 0)  # the env's rule: a start fills every frame
         action = np.asarray(act(obs), np.float64).reshape(j)
         action = np.where(np.isfinite(action), action, 0.0)  # as the env does
         q_target = default + manifest.action_scale_rad * action

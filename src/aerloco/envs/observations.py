@@ -50,11 +50,15 @@ def critic_size(num_joints: int, num_feet: int) -> int:
     return frame_size(num_joints) + num_feet + 4
 
 
-def stack_history(previous: jax.Array, frame: jax.Array, fresh: jax.Array) -> jax.Array:
+def stack_history(previous, frame, fresh):
     """The next policy observation [H * D] of one env: `previous` [H * D] shifted by one frame with
-    `frame` [D] appended, or `frame` repeated H times where `fresh` (a reset) is true."""
-    repeated = jnp.tile(frame, previous.shape[-1] // frame.shape[-1])
-    return jnp.where(fresh, repeated, jnp.concatenate([previous[frame.shape[-1] :], frame]))
+    `frame` [D] appended, or `frame` repeated H times where `fresh` (a reset) is true.
+
+    On JAX or NumPy arrays: the env and `aerloco sim2sim` share this one rule.
+    """
+    xp = jnp if isinstance(previous, jax.Array) or isinstance(frame, jax.Array) else np
+    repeated = xp.tile(frame, previous.shape[-1] // frame.shape[-1])
+    return xp.where(fresh, repeated, xp.concatenate([previous[frame.shape[-1] :], frame]))
 
 
 def with_command(obs: jax.Array, command: jax.Array, num_joints: int, cfg: ObservationConfig) -> jax.Array:
