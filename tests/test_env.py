@@ -30,8 +30,10 @@ def step(env):
 
 
 def test_mjx_step_matches_mujoco_c():
-    # A converged solver removes the iteration-count differences between the two implementations;
-    # what remains is float32 round-off: measured 1.6e-4 rad / 3.8e-3 rad/s after 50 steps.
+    # In float64 with a converged solver the two implementations agree to round-off: measured 3.9e-12 rad
+    # and 1.9e-10 rad/s after 50 steps. float32 (training's precision) gives no machine-independent
+    # bound: its solve at the third step differs from float64's by up to 74 rad/s^2 in qacc on one
+    # CPU, and after 50 steps the gap was 9.8e-3 rad there against 1.6e-4 rad on another.
     robot = build_model(GO2, PhysicsConfig(solver_iterations=50, line_search_iterations=20))
     m = robot.mj_model
     d = mujoco.MjData(m)
@@ -39,14 +41,16 @@ def test_mjx_step_matches_mujoco_c():
     d.qpos[2] = 0.27
     d.qpos[robot.qpos_adr] = robot.default_joint_pos_rad
     d.ctrl[:] = robot.default_joint_pos_rad + 0.2 * np.sin(np.arange(12))
-    mx, dx = mjx.put_model(m), mjx.put_data(m, d)
-    mjx_step = jax.jit(mjx.step)
-    for _ in range(50):
-        mujoco.mj_step(m, d)
-        dx = mjx_step(mx, dx)
-    assert d.ncon == 4
-    np.testing.assert_allclose(np.asarray(dx.qpos), d.qpos, atol=1e-3)
-    np.testing.assert_allclose(np.asarray(dx.qvel), d.qvel, atol=2e-2)
+    with jax.enable_x64(True):
+        mx, dx = mjx.put_model(m), mjx.put_data(m, d)
+        mjx_step = jax.jit(mjx.step)
+        for _ in range(50):
+            mujoco.mj_step(m, d)
+            dx = mjx_step(mx, dx)
+        qpos, qvel = np.asarray(dx.qpos), np.asarray(dx.qvel)
+    assert d.ncon == 4 and qpos.dtype == np.float64
+    np.testing.assert_allclose(qpos, d.qpos, atol=1e-8)
+    np.testing.assert_allclose(qvel, d.qvel, atol=1e-7)
 
 
 def test_zero_action_stands_until_the_time_out(env, step):
