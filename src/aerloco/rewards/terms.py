@@ -79,7 +79,7 @@ def energy_reward(
     Args: joint_vel, joint_torque [N, J] (rad/s, N m); lin_vel_x, ang_vel_z [N] (body frame, m/s, rad/s).
     Returns: [N] in (0, 1].
     """
-    power = _xp(joint_vel, joint_torque).abs(joint_torque * joint_vel).sum(axis=-1)
+    power = _power_l1(joint_vel, joint_torque)
     return energy_reward_of_power(power, lin_vel_x, ang_vel_z, sigma_lin, sigma_ang, clip_lin, clip_ang)
 
 
@@ -128,7 +128,12 @@ def energy_command_weighted(
 
 def mech_power_l1(x: RewardInputs) -> Array:
     """sum_j |tau_j qdot_j| (W): the fixed energy penalty of the baselines."""
-    return _xp(x.joint_vel).abs(x.joint_torque * x.joint_vel).sum(axis=-1)
+    return _power_l1(x.joint_vel, x.joint_torque)
+
+
+def _power_l1(joint_vel: Array, joint_torque: Array) -> Array:
+    """sum_j |tau_j qdot_j| over the last axis, W."""
+    return _xp(joint_vel, joint_torque).abs(joint_torque * joint_vel).sum(axis=-1)
 
 
 def lin_vel_z_l2(x: RewardInputs) -> Array:
