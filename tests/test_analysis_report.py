@@ -31,8 +31,12 @@ def pattern(offsets: tuple[int, ...], stance: int, period: int) -> np.ndarray:
     return (k - np.asarray(offsets)[None, :]) % period < stance
 
 
-def rollout(gait: tuple | None, vx_mps: float, power_w: float, command_vx: float) -> SpeedResult:
+def rollout(
+    gait: tuple | None, vx_mps: float, power_w: float, command_vx: float, joints: bool = False
+) -> SpeedResult:
     contacts = np.ones((T_FRAMES, 4), dtype=bool) if gait is None else pattern(*gait)
+    # Three joints at constant |qdot| 1, -2, 0.5 rad/s and |tau| 5, 1, -3 N m: p99 = the constants.
+    qd, tau = np.array([1.0, -2.0, 0.5]), np.array([5.0, 1.0, -3.0])
     return speed_result_from_rollout(
         contacts,
         np.full(T_FRAMES, vx_mps),
@@ -41,6 +45,8 @@ def rollout(gait: tuple | None, vx_mps: float, power_w: float, command_vx: float
         command_vx,
         fell=False,
         dt=DT_S,
+        joint_vel=np.tile(qd, (T_FRAMES, 1)) if joints else None,
+        joint_torque=np.tile(tau, (T_FRAMES, 1)) if joints else None,
     )
 
 
@@ -51,7 +57,7 @@ def study() -> dict[str, list[SpeedResult]]:
         "aer": [
             rollout(None, 0.0, 40.0, 0.0),
             rollout(WALK, 0.5, 73.575, 0.5),
-            rollout(TROT, 1.0, 294.3, 1.0),
+            rollout(TROT, 1.0, 294.3, 1.0, joints=True),
         ],
         "baseline": [rollout(TROT, 0.45, 147.15, 0.5), rollout(TROT, 0.9, 264.87, 1.0)],
     }
@@ -112,6 +118,35 @@ def test_speed_result_drops_fallen_envs_and_warmup() -> None:
     )
     with pytest.raises(ValueError, match="warmup_s"):
         speed_result_from_rollout(contacts, vel, power, MASS_KG, 1.0, fell=False, dt=DT_S, warmup_s=4.0)
+    assert r.joint_speed_p99_radps == r.joint_torque_p99_nm == ()  # not given
+
+
+def test_joint_percentiles_keep_the_steady_gait_of_standing_envs() -> None:
+    # As above: 40 warm-up frames, env 1 fell. Joint 0 alternates +-3 rad/s; joint 1 is 0 except 100 in
+    # the warm-up and in the fallen env; joint 2 is 1 with one spike of 1000 in the 160 kept frames.
+    contacts = np.stack([pattern(*TROT)] * 2)
+    vel = np.full((2, T_FRAMES), 1.0)
+    qd = np.zeros((2, T_FRAMES, 3))
+    qd[0, :, 0] = np.where(np.arange(T_FRAMES) % 2 == 0, 3.0, -3.0)
+    qd[0, :40, 1] = qd[1, :, 1] = 100.0
+    qd[0, :, 2] = 1.0
+    qd[0, 120, 2] = 1000.0
+    r = speed_result_from_rollout(
+        contacts,
+        vel,
+        vel,
+        MASS_KG,
+        1.0,
+        fell=[False, True],
+        dt=DT_S,
+        warmup_s=0.8,
+        joint_vel=qd,
+        joint_torque=-2.0 * qd,
+    )
+    # p99 of 160 sorted values interpolates between ranks 157 and 158 (0.99 * 159 = 157.41): both are
+    # 1.0 for joint 2, below its single spike at rank 159.
+    assert r.joint_speed_p99_radps == pytest.approx((3.0, 0.0, 1.0), abs=1e-12)
+    assert r.joint_torque_p99_nm == pytest.approx((6.0, 0.0, 2.0), abs=1e-12)
 
 
 def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
@@ -132,6 +167,10 @@ def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResu
         assert isinstance(got, SpeedResult)
         np.testing.assert_equal(got.to_dict(), want.to_dict())  # nan == nan here
     assert math.isnan(loaded.speeds[0].cot)
+    assert loaded.speeds[2].joint_speed_p99_radps == (1.0, 2.0, 0.5)
+    # Results written before the joint statistics read back with none.
+    old = {k: v for k, v in doc["speeds"][2].items() if not k.startswith("joint_")}
+    assert SpeedResult.from_dict(old).joint_torque_p99_nm == ()
 
 
 def test_load_results_rejects_other_json(tmp_path: Path) -> None:
@@ -196,15 +235,17 @@ def test_write_report(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> No
     assert parsed.headings == ["aer", "baseline"]
     aer, baseline = parsed.tables
     assert len(aer) == 1 + 3 and len(baseline) == 1 + 2
-    assert aer[0][0].startswith("cmd v") and aer[0][-1].startswith("touch-down phase")
-    # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz, phases
-    assert aer[1] == ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00", "n/a"]
+    assert aer[0][0].startswith("cmd v") and aer[0][-1].startswith("joint torque")
+    # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz, phases, the
+    # largest joint speed and torque (not recorded but in the trot row: 2 rad/s, 5 N m)
+    stand = ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00", "n/a", "n/a", "n/a"]
+    assert aer[1] == stand
     walk = ["0.50", "0.500", "0.000", "100%", "73.6", "1.000", "walk", "0.75", "1.25", "0.50 0.75 0.25"]
-    assert aer[2] == walk
+    assert aer[2] == [*walk, "n/a", "n/a"]
     trot = ["1.00", "1.000", "0.000", "100%", "294.3", "2.000", "trot", "0.60", "2.50", "0.50 0.50 0.00"]
-    assert aer[3] == trot
+    assert aer[3] == [*trot, "2.0", "5.0"]
     # 264.87 / (15 * 9.81 * 0.9) = 2.000; |0.9 - 1.0| = 0.1
-    assert baseline[2] == ["1.00", "0.900", "0.100", "100%", "264.9", "2.000", *trot[6:]]
+    assert baseline[2] == ["1.00", "0.900", "0.100", "100%", "264.9", "2.000", *trot[6:], "n/a", "n/a"]
     for png in ("cot_vs_speed.png", "gait_map.png", "training_aer.png"):
         assert (tmp_path / "out" / png).stat().st_size > 1000
 

@@ -141,8 +141,16 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "energy_reward_mean",
         "reward_per_s",
         "reward_terms_per_s",
+        "joint_speed_p99_radps",
+        "joint_torque_p99_nm",
         "gait",
     }
+    assert rollout.joint_vel.shape == rollout.joint_torque.shape == (1, 100, 12)
+    # The applied torque is the PD command clipped to the limit, so its percentile cannot pass it.
+    limit = np.array(doc["meta"]["joint_torque_limit_nm"])
+    assert (
+        len(speed["joint_speed_p99_radps"]) == 12 and (np.array(speed["joint_torque_p99_nm"]) <= limit).all()
+    )
     assert speed["energy_reward_mean"] is None and speed["reward_per_s"] is None  # not recorded here
     assert speed["reward_terms_per_s"] == {}
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)

@@ -24,8 +24,9 @@ def test_task_stands_four_seconds_under_zero_actions(task):
     saved = policy_template(cfg, policy_size(12), critic, 12)  # what load_policy fills from a file
     zero = Policy(cfg, jax.tree.map(jnp.zeros_like, saved["params"]), saved["obs_norm"], Path(task), 0)
     # The shipped-policy test's program: the reward weights are inputs, so every task of a robot shares it.
-    (r,), mass = rollout_speeds(zero, **SHIPPED_ROLLOUT)
-    assert r.qpos.shape == (2, 200, 19) and mass > 10.0
+    (r,), robot = rollout_speeds(zero, **SHIPPED_ROLLOUT)
+    assert r.qpos.shape == (2, 200, 19) and robot.total_mass_kg > 10.0
+    assert r.joint_vel.shape == r.joint_torque.shape == (2, 200, 12)
     for name in ("qpos", "base_vx", "mech_power_w", "reward", "energy_reward"):
         assert np.isfinite(getattr(r, name)).all(), name
     assert not r.fell.any() and r.contacts[:, -1].all()  # all four feet down at the end

@@ -133,7 +133,8 @@ def evaluate_policy(
     policy = load_policy(folder)
     rolled, scorer = _eval_configs(policy.cfg, overrides, reward_of)
     policy = dataclasses.replace(policy, cfg=rolled)
-    rollouts, mass = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
+    rollouts, robot = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
+    mass = robot.total_mass_kg
     results = [
         speed_result_from_rollout(
             r.contacts,
@@ -147,6 +148,8 @@ def evaluate_policy(
             energy_reward=r.energy_reward,
             reward=r.reward,
             reward_terms=r.reward_terms,
+            joint_vel=r.joint_vel,
+            joint_torque=r.joint_torque,
         )
         for r in rollouts
     ]
@@ -157,6 +160,8 @@ def evaluate_policy(
         "task": policy.cfg.task,
         "preset": policy.cfg.preset,
         "mass_kg": mass,
+        "joint_names": list(robot.joint_names),  # order of the per-joint lists
+        "joint_torque_limit_nm": robot.torque_limit_nm.tolist(),
         "envs_per_speed": envs_per_speed,
         "duration_s": duration_s,
         "warmup_s": warmup_s,
@@ -250,11 +255,11 @@ def _write_video(cfg, rollouts, path: Path, size: tuple[int, int], quality: str,
 def _print_table(console, name: str, results, threshold: float | None) -> None:
     from rich.table import Table
 
-    from aerloco.analysis.report import phase_text
+    from aerloco.analysis.report import peak, phase_text
 
     table = Table(title=name)
     columns = ("cmd m/s", "v_x m/s", "err m/s", "survival", "power W", "CoT", "gait", "duty", "stride Hz")
-    for col in (*columns, "phase FR RL RR"):
+    for col in (*columns, "phase FR RL RR", "qd p99 rad/s", "tau p99 N m"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(
@@ -268,6 +273,8 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
             f"{r.gait.mean_duty:.2f}",
             f"{r.gait.stride_hz:.2f}",
             phase_text(r),
+            f"{peak(r.joint_speed_p99_radps):.1f}",
+            f"{peak(r.joint_torque_p99_nm):.1f}",
         )
     console.print(table)
 

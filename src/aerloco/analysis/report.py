@@ -52,6 +52,10 @@ class SpeedResult:
         reward_terms_per_s: mean ``w_i r_i`` of each weighted term of that reward (its per-step
             contribution over the step period): which terms make one gait score above another. In the
             AER composition the negative ones enter the exponent as ``dt / sigma_aux`` times this.
+        joint_speed_p99_radps: 99th percentile of ``|qdot_j|`` per joint (policy order), sampled at the
+            control rate; empty when not recorded. With ``joint_torque_p99_nm``, what the motors must
+            deliver: compare with the robot's torque and speed limits before deploying.
+        joint_torque_p99_nm: 99th percentile of ``|tau_j|`` per joint, applied torque, N m.
     """
 
     command_vx: float
@@ -64,6 +68,8 @@ class SpeedResult:
     energy_reward_mean: float = math.nan
     reward_per_s: float = math.nan
     reward_terms_per_s: Mapping[str, float] = field(default_factory=dict)
+    joint_speed_p99_radps: tuple[float, ...] = ()
+    joint_torque_p99_nm: tuple[float, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -77,6 +83,8 @@ class SpeedResult:
             "energy_reward_mean": self.energy_reward_mean,
             "reward_per_s": self.reward_per_s,
             "reward_terms_per_s": dict(self.reward_terms_per_s),
+            "joint_speed_p99_radps": list(self.joint_speed_p99_radps),
+            "joint_torque_p99_nm": list(self.joint_torque_p99_nm),
             "gait": self.gait.to_dict(),
         }
 
@@ -89,7 +97,11 @@ class SpeedResult:
             values[key] = math.nan if data.get(key) is None else float(data[key])
         stored = data.get("reward_terms_per_s", {})
         terms = {k: math.nan if v is None else float(v) for k, v in stored.items()}
-        return cls(**values, reward_terms_per_s=terms, gait=GaitStats.from_dict(dict(data["gait"])))
+        joints = {  # absent from results written before them
+            k: tuple(math.nan if v is None else float(v) for v in data.get(k, ()))
+            for k in ("joint_speed_p99_radps", "joint_torque_p99_nm")
+        }
+        return cls(**values, **joints, reward_terms_per_s=terms, gait=GaitStats.from_dict(dict(data["gait"])))
 
 
 @dataclass(frozen=True)
@@ -114,6 +126,8 @@ def speed_result_from_rollout(
     energy_reward: ArrayLike | None = None,
     reward: ArrayLike | None = None,
     reward_terms: Mapping[str, ArrayLike] | None = None,
+    joint_vel: ArrayLike | None = None,
+    joint_torque: ArrayLike | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -132,6 +146,8 @@ def speed_result_from_rollout(
         energy_reward: R_en per step, ``[T]`` or ``[E, T]``; averaged like the power.
         reward: step reward (dt-scaled), ``[T]`` or ``[E, T]``; averaged like the power, divided by ``dt``.
         reward_terms: term name -> its dt-scaled contribution, shaped like ``reward``; averaged alike.
+        joint_vel, joint_torque: rad/s and N m, ``[T, J]`` or ``[E, T, J]``; their per-joint 99th
+            percentiles of the absolute value over the kept envs and steps.
 
     Returns:
         :class:`SpeedResult`.
@@ -152,6 +168,12 @@ def speed_result_from_rollout(
             return math.nan
         return float(np.mean(as_env_major(signal, 0, name, dtype=float)[keep, skip:]))
 
+    def kept_p99(signal: ArrayLike | None, name: str) -> tuple[float, ...]:
+        if signal is None:
+            return ()
+        kept = np.abs(as_env_major(signal, 1, name, dtype=float)[keep, skip:])
+        return tuple(float(v) for v in np.percentile(kept.reshape(-1, kept.shape[-1]), 99, axis=0))
+
     return SpeedResult(
         command_vx=summary.command_vx,
         measured_vx=summary.measured_vx,
@@ -163,6 +185,8 @@ def speed_result_from_rollout(
         energy_reward_mean=kept_mean(energy_reward, "energy_reward"),
         reward_per_s=kept_mean(reward, "reward") / dt,
         reward_terms_per_s={n: kept_mean(v, n) / dt for n, v in (reward_terms or {}).items()},
+        joint_speed_p99_radps=kept_p99(joint_vel, "joint_vel"),
+        joint_torque_p99_nm=kept_p99(joint_torque, "joint_torque"),
     )
 
 
@@ -238,6 +262,8 @@ TABLE_COLUMNS = (
     "mean duty factor",
     "stride [Hz]",
     "touch-down phase FR, RL, RR [stride, FL = 0]",
+    "joint speed [rad/s, p99 of the fastest joint]",
+    "joint torque [N m, p99 of the most loaded joint]",
 )
 GAIT_COLUMN = TABLE_COLUMNS.index("gait")
 _CSS = """
@@ -262,6 +288,11 @@ def phase_text(r: SpeedResult) -> str:
     return " ".join(f"{p:.2f}" for p in phases)
 
 
+def peak(per_joint: Sequence[float]) -> float:
+    """The largest of per-joint values; nan when none were recorded."""
+    return max(per_joint) if len(per_joint) else math.nan
+
+
 def _row_cells(r: SpeedResult) -> list[str]:
     return [
         _fmt(r.command_vx, 2),
@@ -274,6 +305,8 @@ def _row_cells(r: SpeedResult) -> list[str]:
         _fmt(r.gait.mean_duty, 2),
         _fmt(r.gait.stride_hz, 2),
         phase_text(r),
+        _fmt(peak(r.joint_speed_p99_radps), 1),
+        _fmt(peak(r.joint_torque_p99_nm), 1),
     ]
 
 

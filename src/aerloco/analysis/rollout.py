@@ -20,6 +20,7 @@ from aerloco.envs.config import EnvConfig, NoiseConfig
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rewards.terms import TERMS, energy_reward_of_power
 from aerloco.rl.ppo import deterministic_action
+from aerloco.robots import RobotModel
 from aerloco.tasks import TaskConfig, build_env
 
 
@@ -38,6 +39,8 @@ class SpeedRollout:
     reward: np.ndarray | None = None  # [E, T] the step reward (dt-scaled) of the rollout's reward config
     # term name -> [E, T] dt * w * r of each term the scoring reward weighs (its share of `reward`)
     reward_terms: dict[str, np.ndarray] | None = None
+    joint_vel: np.ndarray | None = None  # [E, T, J] rad/s at the end of each control step
+    joint_torque: np.ndarray | None = None  # [E, T, J] N m, applied, at the end of each control step
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -78,8 +81,9 @@ def rollout_speeds(
     duration_s: float,
     seed: int = 0,
     reward: RewardConfig | None = None,
-) -> tuple[list[SpeedRollout], float]:
-    """Rolls `policy` (an `aerloco.policy.Policy`) at each speed; returns the rollouts and the robot mass.
+) -> tuple[list[SpeedRollout], RobotModel]:
+    """Rolls `policy` (an `aerloco.policy.Policy`) at each speed; returns the rollouts and the robot
+    model they ran (mass, joint names and limits for the results).
 
     `reward` scores the rollouts with another task's reward instead of the policy's own (the actions
     do not depend on it): which gait a reward prefers, whichever policy walks it.
@@ -98,7 +102,7 @@ def rollout_speeds(
     *signals, terms = run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
     # Only the terms the scoring reward weighs leave the device.
     weighted = {n: v for n, v in terms.items() if r.weights.get(n, 0.0) != 0}
-    (contacts, vx, power, qpos, fell, wz, step_reward), terms = jax.device_get((signals, weighted))
+    (contacts, vx, power, qpos, fell, wz, step_reward, qvel, tau), terms = jax.device_get((signals, weighted))
     r_en = energy_reward_of_power(
         power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
     )
@@ -117,9 +121,11 @@ def rollout_speeds(
                 energy_reward=np.swapaxes(r_en[:, sl], 0, 1),
                 reward=np.swapaxes(step_reward[:, sl], 0, 1),
                 reward_terms={n: np.swapaxes(v[:, sl], 0, 1) for n, v in terms.items()},
+                joint_vel=np.swapaxes(qvel[:, sl], 0, 1),
+                joint_torque=np.swapaxes(tau[:, sl], 0, 1),
             )
         )
-    return out, env.robot.total_mass_kg
+    return out, env.robot
 
 
 def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: jax.Array):
@@ -142,6 +148,8 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
             state.data.qpos,
             state.critic_obs[:, 5],  # measured body yaw rate: the critic's frame is clean and full
             state.reward,
+            state.data.qvel[:, env.robot.qvel_adr],
+            state.data.actuator_force,
             # Every term, whatever its weight: the weights are inputs, the record's layout is fixed.
             {n: state.metrics[f"reward/{n}"] for n in TERMS},
         )
@@ -150,5 +158,7 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
         return (state, fell), record
 
     carry = (state, jnp.zeros(env.num_envs, bool))
-    (state, fell), (contacts, vx, power, qpos, wz, reward, terms) = jax.lax.scan(body, carry, None, steps)
-    return contacts, vx, power, qpos, fell, wz, reward, terms
+    (state, fell), (contacts, vx, power, qpos, wz, reward, qvel, tau, terms) = jax.lax.scan(
+        body, carry, None, steps
+    )
+    return contacts, vx, power, qpos, fell, wz, reward, qvel, tau, terms

@@ -368,6 +368,7 @@ def rollout_speed(
     command = np.array([command_vx, 0.0, 0.0])
     j, f = manifest.num_joints, len(sim.foot_geom_ids)
     contacts, vx, power = np.zeros((steps, f), bool), np.zeros(steps), np.zeros(steps)
+    joint_vel, joint_torque = np.zeros((steps, j)), np.zeros((steps, j))
     d = standing_data(sim, default)
     last_action = np.zeros(j)
     fall_step, reason, leg_steps = None, None, 0
@@ -393,6 +394,7 @@ def rollout_speed(
             break
         feet, base_contact, leg_contact = floor_contacts(sim, d)
         contacts[t], power[t] = feet, substep_power / sim.decimation
+        joint_vel[t], joint_torque[t] = d.qvel[sim.qvel_adr], d.actuator_force[sim.actuator_ids]
         vx[t] = quat_rotate_inverse_np(d.qpos[3:7], d.qvel[0:3])[0]
         leg_steps += leg_contact
         gravity_b = quat_rotate_inverse_np(d.qpos[3:7], np.array([0.0, 0.0, -1.0]))
@@ -408,6 +410,8 @@ def rollout_speed(
         mech_power_w=power[None],
         fell=np.array([fall_step is not None]),
         dt_s=dt,
+        joint_vel=joint_vel[None],
+        joint_torque=joint_torque[None],
     )
     trace = SpeedTrace(
         command_vx=float(command_vx),
@@ -476,7 +480,16 @@ def run_sim2sim(
     rollouts, traces = zip(*(rollout_speed(sim, manifest, act, v, steps, rule) for v in speeds), strict=True)
     results = tuple(
         speed_result_from_rollout(
-            r.contacts, r.base_vx, r.mech_power_w, mass_kg, r.command_vx, r.fell, r.dt_s, warmup_s
+            r.contacts,
+            r.base_vx,
+            r.mech_power_w,
+            mass_kg,
+            r.command_vx,
+            r.fell,
+            r.dt_s,
+            warmup_s,
+            joint_vel=r.joint_vel,
+            joint_torque=r.joint_torque,
         )
         for r in rollouts
     )
@@ -497,6 +510,8 @@ def run_sim2sim(
         "task": manifest.task,
         "preset": manifest.preset,
         "mass_kg": mass_kg,
+        "joint_names": list(manifest.joint_names),  # order of the per-joint lists
+        "joint_torque_limit_nm": list(manifest.torque_limit_nm),
         "envs_per_speed": 1,
         "duration_s": duration_s,
         "warmup_s": warmup_s,
