@@ -35,24 +35,13 @@ def test_every_shipped_policy_has_a_measured_error():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_policy_walks_at_one_metre_per_second(name):
-    from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
 
     policy = load_policy(POLICIES / name)
     # Network and reward weights are inputs of the rollout: every policy of a robot shares one program.
     (r,), robot = rollout_speeds(policy, **SHIPPED_ROLLOUT)
-    result = speed_result_from_rollout(
-        r.contacts,
-        r.base_vx,
-        r.mech_power_w,
-        robot.total_mass_kg,
-        r.command_vx,
-        r.fell,
-        r.dt_s,
-        warmup_s=2.0,
-        joint_torque=r.joint_torque,
-    )
+    result = r.result(robot.total_mass_kg, warmup_s=2.0)
     # 2 envs x 2 s here against 32 x 16 s when measured: a wide margin, yet a policy that stands fails.
     assert result.survival == 1.0 and result.tracking_error < 0.15, (result, MEASURED_ERROR_AT_1_MPS[name])
     # A policy that leans on the torque clip at a walking pace would not transfer to the motors.

@@ -126,7 +126,6 @@ def evaluate_policy(
     (`TASK:PRESET`), changed by `reward.KEY=VALUE` overrides."""
     import dataclasses
 
-    from aerloco.analysis.report import speed_result_from_rollout
     from aerloco.analysis.rollout import rollout_speeds
     from aerloco.policy import load_policy
 
@@ -135,24 +134,7 @@ def evaluate_policy(
     policy = dataclasses.replace(policy, cfg=rolled)
     rollouts, robot = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
     mass = robot.total_mass_kg
-    results = [
-        speed_result_from_rollout(
-            r.contacts,
-            r.base_vx,
-            r.mech_power_w,
-            mass,
-            r.command_vx,
-            r.fell,
-            r.dt_s,
-            warmup_s,
-            energy_reward=r.energy_reward,
-            reward=r.reward,
-            reward_terms=r.reward_terms,
-            joint_vel=r.joint_vel,
-            joint_torque=r.joint_torque,
-        )
-        for r in rollouts
-    ]
+    results = [r.result(mass, warmup_s) for r in rollouts]
     name = folder.name
     meta = {
         "source": _portable_path(policy.source),

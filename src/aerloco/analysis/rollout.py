@@ -15,6 +15,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from aerloco.analysis.report import SpeedResult, speed_result_from_rollout
 from aerloco.envs import observations
 from aerloco.envs.config import EnvConfig, NoiseConfig
 from aerloco.rewards.compose import RewardConfig
@@ -41,6 +42,24 @@ class SpeedRollout:
     reward_terms: dict[str, np.ndarray] | None = None
     joint_vel: np.ndarray | None = None  # [E, T, J] rad/s at the end of each control step
     joint_torque: np.ndarray | None = None  # [E, T, J] N m, applied, at the end of each control step
+
+    def result(self, mass_kg: float, warmup_s: float) -> SpeedResult:
+        """`speed_result_from_rollout` of every signal recorded here (those left None are not reported)."""
+        return speed_result_from_rollout(
+            self.contacts,
+            self.base_vx,
+            self.mech_power_w,
+            mass_kg,
+            self.command_vx,
+            self.fell,
+            self.dt_s,
+            warmup_s,
+            energy_reward=self.energy_reward,
+            reward=self.reward,
+            reward_terms=self.reward_terms,
+            joint_vel=self.joint_vel,
+            joint_torque=self.joint_torque,
+        )
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:

@@ -39,7 +39,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from aerloco.analysis.report import SpeedResult, save_results, speed_result_from_rollout
+from aerloco.analysis.report import SpeedResult, save_results
 from aerloco.analysis.rollout import SpeedRollout
 from aerloco.deploy.manifest import (
     MANIFEST_FILE,
@@ -478,21 +478,7 @@ def run_sim2sim(
     steps = round(duration_s / manifest.control_dt_s)
     mass_kg = float(sim.mj_model.body_subtreemass[0])
     rollouts, traces = zip(*(rollout_speed(sim, manifest, act, v, steps, rule) for v in speeds), strict=True)
-    results = tuple(
-        speed_result_from_rollout(
-            r.contacts,
-            r.base_vx,
-            r.mech_power_w,
-            mass_kg,
-            r.command_vx,
-            r.fell,
-            r.dt_s,
-            warmup_s,
-            joint_vel=r.joint_vel,
-            joint_torque=r.joint_torque,
-        )
-        for r in rollouts
-    )
+    results = tuple(r.result(mass_kg, warmup_s) for r in rollouts)
     m = sim.mj_model
     meta = {
         "simulator": "mujoco-c",
