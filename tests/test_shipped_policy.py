@@ -17,6 +17,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-seed": 0.012,
     "go2-aer-paper": 0.030,
     "go2-aer-seed-sigma150-energy2.5": 0.019,
+    "go2-aer-seed-sigma150-energy2.5-slow": 0.022,  # the above fine-tuned on slow straight commands
     "go2-aer-seed-joints-rand": 0.009,  # fine-tuned with randomised joint damping, in damping-0 physics
     "go2-velocity": 0.028,
     "go2-velocity-energy-1e-3": 0.028,
