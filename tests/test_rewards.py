@@ -61,6 +61,7 @@ CASES = {
     "dof_pos_limits_l1": 0.2,
     "undesired_contacts_count": 2.0,
     "feet_air_time_sum": 0.7 - 0.5,  # only foot 0 touched down; |v_cmd| = 1.5 > 0.1
+    "stance_feet_ge3_indicator": 0.0,  # one foot of two in stance
 }
 
 
@@ -80,6 +81,14 @@ def test_term_is_the_same_on_jax_arrays_and_in_batches(name):
     out = np.asarray(TERMS[name](batched))
     assert out.shape == (3,)
     np.testing.assert_allclose(out, CASES[name], rtol=1e-5)
+
+
+@pytest.mark.parametrize(
+    "contact, expected",
+    [([1, 1, 1, 0], 1.0), ([1, 1, 1, 1], 1.0), ([1, 0, 0, 1], 0.0), ([0, 0, 0, 0], 0.0)],
+)
+def test_three_foot_support_counts_stance_feet(contact, expected):
+    assert TERMS["stance_feet_ge3_indicator"](inputs(foot_contact=np.array(contact, float))) == expected
 
 
 def test_smoothness_terms_are_off_right_after_reset():

@@ -209,6 +209,13 @@ def feet_air_time_sum(x: RewardInputs, threshold_s: float = 0.5, min_command_mps
     return gain * moving
 
 
+def stance_feet_ge3_indicator(x: RewardInputs) -> Array:
+    """1 while at least three feet are in stance, else 0: with one foot swinging at a time, the only way
+    to move is a four-beat gait. A gait-shaping probe (which gait would the energy term keep if training
+    found it?), in no preset."""
+    return (x.foot_contact.sum(axis=-1) >= 3) * 1.0
+
+
 TERMS: dict[str, Callable[..., Array]] = {
     f.__name__: f
     for f in (
@@ -230,5 +237,6 @@ TERMS: dict[str, Callable[..., Array]] = {
         dof_pos_limits_l1,
         undesired_contacts_count,
         feet_air_time_sum,
+        stance_feet_ge3_indicator,
     )
 }
