@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -118,38 +119,62 @@ def rollout_speeds(
     # every policy and scoring reward of one robot and env config then compiles to the same program,
     # which JAX's persistent cache can serve.
     run = jax.jit(functools.partial(_run, env, steps))
-    *signals, terms = run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
+    rec, fell = run(policy.params, policy.obs_norm, r.params(), command, jax.random.PRNGKey(seed))
     # Only the terms the scoring reward weighs leave the device.
-    weighted = {n: v for n, v in terms.items() if r.weights.get(n, 0.0) != 0}
-    (contacts, vx, power, qpos, fell, wz, step_reward, qvel, tau), terms = jax.device_get((signals, weighted))
+    rec = rec._replace(terms={n: v for n, v in rec.terms.items() if r.weights.get(n, 0.0) != 0})
+    rec, fell = jax.device_get((rec, fell))
     r_en = energy_reward_of_power(
-        power, vx, wz, r.energy_sigma_lin, r.energy_sigma_ang, r.energy_clip_lin_mps, r.energy_clip_ang_radps
+        rec.mech_power_w,
+        rec.base_vx,
+        rec.yaw_rate,
+        r.energy_sigma_lin,
+        r.energy_sigma_ang,
+        r.energy_clip_lin_mps,
+        r.energy_clip_ang_radps,
     )
     out = []
     for i, v in enumerate(speeds):
         sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
+
+        def per_env(x: np.ndarray, sl=sl) -> np.ndarray:
+            return np.swapaxes(x[:, sl], 0, 1)  # [T, N, ...] -> [E, T, ...]
+
         out.append(
             SpeedRollout(
                 command_vx=float(v),
-                contacts=np.swapaxes(contacts[:, sl], 0, 1) > 0.5,
-                base_vx=np.swapaxes(vx[:, sl], 0, 1),
-                mech_power_w=np.swapaxes(power[:, sl], 0, 1),
+                contacts=per_env(rec.contacts) > 0.5,
+                base_vx=per_env(rec.base_vx),
+                mech_power_w=per_env(rec.mech_power_w),
                 fell=fell[sl],
                 dt_s=env.dt,
-                qpos=np.swapaxes(qpos[:, sl], 0, 1),
-                energy_reward=np.swapaxes(r_en[:, sl], 0, 1),
-                reward=np.swapaxes(step_reward[:, sl], 0, 1),
-                reward_terms={n: np.swapaxes(v[:, sl], 0, 1) for n, v in terms.items()},
-                joint_vel=np.swapaxes(qvel[:, sl], 0, 1),
-                joint_torque=np.swapaxes(tau[:, sl], 0, 1),
+                qpos=per_env(rec.qpos),
+                energy_reward=per_env(r_en),
+                reward=per_env(rec.reward),
+                reward_terms={n: per_env(x) for n, x in rec.terms.items()},
+                joint_vel=per_env(rec.joint_vel),
+                joint_torque=per_env(rec.joint_torque),
             )
         )
     return out, env.robot
 
 
+class _Record(NamedTuple):
+    """What `_run` records per control step; T steps, N envs."""
+
+    contacts: jax.Array  # [T, N, 4]
+    base_vx: jax.Array  # [T, N] m/s, body frame
+    mech_power_w: jax.Array  # [T, N]
+    qpos: jax.Array  # [T, N, nq]
+    yaw_rate: jax.Array  # [T, N] rad/s, measured, body frame
+    reward: jax.Array  # [T, N] step reward
+    joint_vel: jax.Array  # [T, N, J] rad/s
+    joint_torque: jax.Array  # [T, N, J] N m, applied
+    terms: dict[str, jax.Array]  # term name -> [T, N] dt * w * r
+
+
 def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: jax.Array):
     """`steps` control steps of the deterministic policy (`params`, `obs_norm`) at `command_vx` [N],
-    scored with `reward` (`RewardParams`)."""
+    scored with `reward` (`RewardParams`). Returns (`_Record`, fell [N] bool)."""
     state = env.reset(key, reward)
     full = jnp.zeros((env.num_envs, 3)).at[:, 0].set(command_vx)
     memory = state.memory._replace(command=full)
@@ -160,24 +185,22 @@ def _run(env, steps: int, params, obs_norm, reward, command_vx: jax.Array, key: 
         state, fell = carry
         state = env.step(state, deterministic_action(params, obs_norm, state.obs))
         fell = fell | state.terminated
-        record = (
-            state.memory.foot_contact,
-            state.metrics["base_vx"],
-            state.metrics["mech_power_w"],
-            state.data.qpos,
-            state.critic_obs[:, 5],  # measured body yaw rate: the critic's frame is clean and full
-            state.reward,
-            state.data.qvel[:, env.robot.qvel_adr],
-            state.data.actuator_force,
+        record = _Record(
+            contacts=state.memory.foot_contact,
+            base_vx=state.metrics["base_vx"],
+            mech_power_w=state.metrics["mech_power_w"],
+            qpos=state.data.qpos,
+            yaw_rate=state.critic_obs[:, 5],  # the critic's frame is clean and full
+            reward=state.reward,
+            joint_vel=state.data.qvel[:, env.robot.qvel_adr],
+            joint_torque=state.data.actuator_force,
             # Every term, whatever its weight: the weights are inputs, the record's layout is fixed.
-            {n: state.metrics[f"reward/{n}"] for n in TERMS},
+            terms={n: state.metrics[f"reward/{n}"] for n in TERMS},
         )
         # A fallen env is reset with a sampled command: pin it back so its (ignored) rollout stays sane.
         state = state._replace(memory=state.memory._replace(command=full))
         return (state, fell), record
 
     carry = (state, jnp.zeros(env.num_envs, bool))
-    (state, fell), (contacts, vx, power, qpos, wz, reward, qvel, tau, terms) = jax.lax.scan(
-        body, carry, None, steps
-    )
-    return contacts, vx, power, qpos, fell, wz, reward, qvel, tau, terms
+    (state, fell), record = jax.lax.scan(body, carry, None, steps)
+    return record, fell
