@@ -135,10 +135,7 @@ def rollout_speeds(
     out = []
     for i, v in enumerate(speeds):
         sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
-
-        def per_env(x: np.ndarray, sl=sl) -> np.ndarray:
-            return np.swapaxes(x[:, sl], 0, 1)  # [T, N, ...] -> [E, T, ...]
-
+        per_env = functools.partial(_envs_first, sl=sl)
         out.append(
             SpeedRollout(
                 command_vx=float(v),
@@ -156,6 +153,11 @@ def rollout_speeds(
             )
         )
     return out, env.robot
+
+
+def _envs_first(x: np.ndarray, sl: slice) -> np.ndarray:
+    """The envs `sl` of a [T, N, ...] record, as [E, T, ...]."""
+    return np.swapaxes(x[:, sl], 0, 1)
 
 
 class _Record(NamedTuple):
