@@ -111,6 +111,21 @@ def test_energy_reward_clips_slow_speeds():
     np.testing.assert_allclose(custom, np.exp(-200.0 / 2.0))
 
 
+def test_joule_loss_charges_a_joint_that_holds_torque_without_moving():
+    vel, tau = np.array([[0.0, 2.0]]), np.array([[10.0, -5.0]])  # |tau qdot| = 0 + 10 W
+    # k = 0.5 W per (N m)^2: copper loss 0.5 * (100 + 25) = 62.5 W, so P = 72.5 W; at v_x 1, w_z 0 the
+    # scale is 1000*1 + 500*0.2 = 1100 W.
+    held = energy_reward(vel, tau, np.array([1.0]), np.array([0.0]), joule_w_per_nm2=0.5)
+    np.testing.assert_allclose(held, np.exp(-72.5 / 1100.0))
+    mechanical_only = energy_reward(vel, tau, np.array([1.0]), np.array([0.0]))
+    np.testing.assert_allclose(mechanical_only, np.exp(-10.0 / 1100.0))
+    # The config field reaches the term: inputs() has 23 W over the 1250 W scale and torques [4, 5] N m,
+    # sum tau^2 = 41, so k = 0.1 adds 4.1 W.
+    cfg = RewardConfig(weights={"energy_adaptive": 1.0}, energy_joule_w_per_nm2=0.1)
+    _, terms = reward_and_terms(cfg.params(), inputs(), 0.02)
+    assert float(terms["energy_adaptive"]) == pytest.approx(0.02 * np.exp(-27.1 / 1250.0), rel=1e-6)
+
+
 def test_energy_reward_of_power_is_the_same_term():
     from aerloco.rewards.terms import energy_reward_of_power
 

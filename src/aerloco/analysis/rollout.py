@@ -123,8 +123,10 @@ def rollout_speeds(
     # Only the terms the scoring reward weighs leave the device.
     rec = rec._replace(terms={n: v for n, v in rec.terms.items() if r.weights.get(n, 0.0) != 0})
     rec, fell = jax.device_get((rec, fell))
+    # The power R_en charges: mechanical, plus the copper loss where the scoring reward counts it.
+    power_w = rec.mech_power_w + r.energy_joule_w_per_nm2 * (rec.joint_torque**2).sum(axis=-1)
     r_en = energy_reward_of_power(
-        rec.mech_power_w,
+        power_w,
         rec.base_vx,
         rec.yaw_rate,
         r.energy_sigma_lin,

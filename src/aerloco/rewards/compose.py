@@ -32,6 +32,7 @@ class RewardConfig:
     energy_sigma_ang: float = 500.0  # W per (rad/s) of |w_z|
     energy_clip_lin_mps: float = 0.2  # |v_x| floor in the energy scale
     energy_clip_ang_radps: float = 0.2  # |w_z| floor in the energy scale
+    energy_joule_w_per_nm2: float = 0.0  # W per (N m)^2: copper loss k sum tau^2 added to the power in R_en
     # energy_command_weighted: alpha(v_cmd) exp(-P / sigma), alpha = slope / max(|v_cmd,x|, clip) + offset
     energy_fixed_sigma_w: float = 300.0  # W
     energy_alpha_slope_mps: float = 0.3295  # m/s
@@ -80,6 +81,7 @@ class RewardParams(NamedTuple):
     energy_sigma_ang: Array
     energy_clip_lin_mps: Array
     energy_clip_ang_radps: Array
+    energy_joule_w_per_nm2: Array
     energy_fixed_sigma_w: Array
     energy_alpha_slope_mps: Array
     energy_alpha_offset: Array
@@ -114,6 +116,7 @@ def evaluate_terms(p: RewardParams, x: RewardInputs) -> dict[str, Array]:
             "sigma_ang": p.energy_sigma_ang,
             "clip_lin": p.energy_clip_lin_mps,
             "clip_ang": p.energy_clip_ang_radps,
+            "joule_w_per_nm2": p.energy_joule_w_per_nm2,
         },
         "energy_command_weighted": {
             "sigma_w": p.energy_fixed_sigma_w,

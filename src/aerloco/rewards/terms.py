@@ -71,15 +71,21 @@ def energy_reward(
     sigma_ang: float = 500.0,
     clip_lin: float = 0.2,
     clip_ang: float = 0.2,
+    joule_w_per_nm2: float = 0.0,
 ) -> Array:
     """The AER energy term on NumPy or JAX arrays.
 
-    R_en = exp(-sum_j |tau_j qdot_j| / (sigma_lin * max(|v_x|, clip_lin) + sigma_ang * max(|w_z|, clip_ang)))
+    R_en = exp(-P / (sigma_lin * max(|v_x|, clip_lin) + sigma_ang * max(|w_z|, clip_ang))),
+    P = sum_j |tau_j qdot_j| + joule_w_per_nm2 * sum_j tau_j^2
+
+    The paper's P is the mechanical power alone (joule_w_per_nm2 = 0). The second part is the motors'
+    copper loss I^2 R = (R / (K_t G)^2) tau^2, which a joint holding a load pays without moving: the cost
+    that mechanical power leaves out and a high-duty walk saves (benchmarks/NOTES.md #33).
 
     Args: joint_vel, joint_torque [N, J] (rad/s, N m); lin_vel_x, ang_vel_z [N] (body frame, m/s, rad/s).
     Returns: [N] in (0, 1].
     """
-    power = _power_l1(joint_vel, joint_torque)
+    power = _power_l1(joint_vel, joint_torque) + joule_w_per_nm2 * (joint_torque**2).sum(axis=-1)
     return energy_reward_of_power(power, lin_vel_x, ang_vel_z, sigma_lin, sigma_ang, clip_lin, clip_ang)
 
 
