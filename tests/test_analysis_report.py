@@ -147,6 +147,8 @@ def test_joint_percentiles_keep_the_steady_gait_of_standing_envs() -> None:
     # 1.0 for joint 2, below its single spike at rank 159.
     assert r.joint_speed_p99_radps == pytest.approx((3.0, 0.0, 1.0), abs=1e-12)
     assert r.joint_torque_p99_nm == pytest.approx((6.0, 0.0, 2.0), abs=1e-12)
+    # tau = -2 qdot: per kept frame 36 + 0 + 4, and 4e6 instead of 4 in the spike frame, over 160 frames
+    assert r.torque_sq_sum_nm2 == pytest.approx(40.0 + (4e6 - 4.0) / 160)
 
 
 def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
@@ -171,6 +173,8 @@ def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResu
     # Results written before the joint statistics read back with none.
     old = {k: v for k, v in doc["speeds"][2].items() if not k.startswith("joint_")}
     assert SpeedResult.from_dict(old).joint_torque_p99_nm == ()
+    del old["torque_sq_sum_nm2"]
+    assert math.isnan(SpeedResult.from_dict(old).torque_sq_sum_nm2)
 
 
 def test_load_results_rejects_other_json(tmp_path: Path) -> None:

@@ -143,6 +143,7 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "reward_terms_per_s",
         "joint_speed_p99_radps",
         "joint_torque_p99_nm",
+        "torque_sq_sum_nm2",
         "gait",
     }
     assert rollout.joint_vel.shape == rollout.joint_torque.shape == (1, 100, 12)

@@ -56,6 +56,8 @@ class SpeedResult:
             control rate; empty when not recorded. With ``joint_torque_p99_nm``, what the motors must
             deliver: compare with the robot's torque and speed limits before deploying.
         joint_torque_p99_nm: 99th percentile of ``|tau_j|`` per joint, applied torque, N m.
+        torque_sq_sum_nm2: mean ``sum_j tau_j^2``, (N m)^2 (``nan`` when not recorded): times a motor's
+            copper-loss constant ``k`` (W per (N m)^2), the heating that ``mean_power_w`` leaves out.
     """
 
     command_vx: float
@@ -70,6 +72,7 @@ class SpeedResult:
     reward_terms_per_s: Mapping[str, float] = field(default_factory=dict)
     joint_speed_p99_radps: tuple[float, ...] = ()
     joint_torque_p99_nm: tuple[float, ...] = ()
+    torque_sq_sum_nm2: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -85,6 +88,7 @@ class SpeedResult:
             "reward_terms_per_s": dict(self.reward_terms_per_s),
             "joint_speed_p99_radps": list(self.joint_speed_p99_radps),
             "joint_torque_p99_nm": list(self.joint_torque_p99_nm),
+            "torque_sq_sum_nm2": self.torque_sq_sum_nm2,
             "gait": self.gait.to_dict(),
         }
 
@@ -93,7 +97,11 @@ class SpeedResult:
         """Inverse of :meth:`to_dict`; ``None`` reads back as ``nan``."""
         scalars = ("command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot")
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
-        for key in ("energy_reward_mean", "reward_per_s"):  # absent from results written before them
+        for key in (
+            "energy_reward_mean",
+            "reward_per_s",
+            "torque_sq_sum_nm2",
+        ):  # absent from results written before them
             values[key] = math.nan if data.get(key) is None else float(data[key])
         stored = data.get("reward_terms_per_s", {})
         terms = {k: math.nan if v is None else float(v) for k, v in stored.items()}
@@ -147,7 +155,8 @@ def speed_result_from_rollout(
         reward: step reward (dt-scaled), ``[T]`` or ``[E, T]``; averaged like the power, divided by ``dt``.
         reward_terms: term name -> its dt-scaled contribution, shaped like ``reward``; averaged alike.
         joint_vel, joint_torque: rad/s and N m, ``[T, J]`` or ``[E, T, J]``; their per-joint 99th
-            percentiles of the absolute value over the kept envs and steps.
+            percentiles of the absolute value over the kept envs and steps; the torques' mean
+            ``sum_j tau_j^2`` too.
 
     Returns:
         :class:`SpeedResult`.
@@ -187,6 +196,9 @@ def speed_result_from_rollout(
         reward_terms_per_s={n: kept_mean(v, n) / dt for n, v in (reward_terms or {}).items()},
         joint_speed_p99_radps=kept_p99(joint_vel, "joint_vel"),
         joint_torque_p99_nm=kept_p99(joint_torque, "joint_torque"),
+        torque_sq_sum_nm2=math.nan
+        if joint_torque is None
+        else kept_mean(np.square(joint_torque).sum(-1), "tau^2"),
     )
 
 
