@@ -1,5 +1,7 @@
 """The batched MJX env: agreement with MuJoCo C, standing, terminations, resets, determinism."""
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -145,6 +147,23 @@ def test_one_compiled_step_serves_every_reward_config(env, step, go2_model):
     plain = LocomotionEnv(go2_model, env.cfg, velocity())
     state = env.reset(jax.random.PRNGKey(0))
     assert jax.jit(env.step).lower(state, zero).as_text() == jax.jit(plain.step).lower(state, zero).as_text()
+
+
+def test_energy_power_filter_carries_the_charged_power_between_steps(env, step):
+    # keep = exp(-dt / tau) = 0.5 for tau = 0.02 s / ln 2, so the filtered power after two steps is
+    # P1 / 2 + P2 / 2 (the first step of an episode charges its own power, P1).
+    cfg = dataclasses.replace(aer_seed(), energy_joule_w_per_nm2=0.5, energy_power_filter_s=0.02 / np.log(2))
+    first = step(env.reset(jax.random.PRNGKey(3), cfg.params()), jnp.zeros((4, 12)))
+    second = step(first, jnp.full((4, 12), 0.3))
+
+    def charged(state):  # W per env: sum |tau qdot| + 0.5 sum tau^2 at the end of the control step
+        tau, qd = np.asarray(state.data.actuator_force), np.asarray(state.data.qvel[:, env.robot.qvel_adr])
+        return np.abs(tau * qd).sum(-1) + 0.5 * (tau**2).sum(-1)
+
+    p1, p2 = charged(first), charged(second)
+    np.testing.assert_allclose(first.memory.energy_power_w, p1, rtol=1e-5)
+    np.testing.assert_allclose(second.memory.energy_power_w, 0.5 * p1 + 0.5 * p2, rtol=1e-5)
+    assert np.all(np.abs(p2 - p1) > 1.0)  # the filter is seen: the two steps' powers differ
 
 
 def test_curriculum_widens_and_clamps():

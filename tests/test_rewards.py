@@ -30,6 +30,7 @@ def inputs(**overrides) -> RewardInputs:
         foot_vel_xy=np.array([[0.3, 0.4], [2.0, 0.0]]),
         undesired_contacts=np.array(2.0),
         step_count=np.array(5),
+        energy_power_prev_w=np.array(0.0),
         dt_s=0.02,
         action_scale_rad=0.25,
     )
@@ -124,6 +125,32 @@ def test_joule_loss_charges_a_joint_that_holds_torque_without_moving():
     cfg = RewardConfig(weights={"energy_adaptive": 1.0}, energy_joule_w_per_nm2=0.1)
     _, terms = reward_and_terms(cfg.params(), inputs(), 0.02)
     assert float(terms["energy_adaptive"]) == pytest.approx(0.02 * np.exp(-27.1 / 1250.0), rel=1e-6)
+
+
+def test_energy_power_filter_blends_the_last_charged_power():
+    from aerloco.rewards.terms import energy_power
+
+    half = 0.02 / np.log(2)  # keep = exp(-0.02 / half) = 0.5
+    # inputs(): this step's power is 23 W (k = 0); the last step charged 100 W.
+    x = inputs(energy_power_prev_w=np.array(100.0))
+    assert float(energy_power(x, power_filter_s=half)) == pytest.approx(61.5)
+    assert float(energy_power(x)) == pytest.approx(23.0)  # no filter: this step's own
+    assert float(energy_power(x._replace(step_count=np.array(0)), power_filter_s=half)) == pytest.approx(23.0)
+    # Without a filter a non-finite memory cannot leak in.
+    assert float(energy_power(inputs(energy_power_prev_w=np.array(np.inf)))) == pytest.approx(23.0)
+
+
+def test_rollout_low_pass_is_the_env_filter_over_an_episode():
+    from aerloco.analysis.rollout import _low_pass
+
+    x = np.array([[4.0, 8.0], [0.0, 0.0], [0.0, 2.0]])  # [T=3, N=2]
+    np.testing.assert_allclose(_low_pass(x, 0.02, 0.02 / np.log(2)), [[4.0, 8.0], [2.0, 4.0], [1.0, 3.0]])
+    assert _low_pass(x, 0.02, 0.0) is x
+
+
+def test_negative_energy_constants_are_refused():
+    with pytest.raises(ValueError, match="energy_power_filter_s must be >= 0, got -1"):
+        RewardConfig(energy_power_filter_s=-1.0)
 
 
 def test_energy_reward_of_power_is_the_same_term():

@@ -123,10 +123,11 @@ def rollout_speeds(
     # Only the terms the scoring reward weighs leave the device.
     rec = rec._replace(terms={n: v for n, v in rec.terms.items() if r.weights.get(n, 0.0) != 0})
     rec, fell = jax.device_get((rec, fell))
-    # The power R_en charges: mechanical, plus the copper loss where the scoring reward counts it.
+    # The power R_en charges: mechanical, plus the copper loss and the filter where the scoring reward
+    # has them (`aerloco.rewards.terms.energy_power`).
     power_w = rec.mech_power_w + r.energy_joule_w_per_nm2 * (rec.joint_torque**2).sum(axis=-1)
     r_en = energy_reward_of_power(
-        power_w,
+        _low_pass(power_w, env.dt, r.energy_power_filter_s),
         rec.base_vx,
         rec.yaw_rate,
         r.energy_sigma_lin,
@@ -155,6 +156,19 @@ def rollout_speeds(
             )
         )
     return out, env.robot
+
+
+def _low_pass(x: np.ndarray, dt_s: float, time_constant_s: float) -> np.ndarray:
+    """First-order low-pass filter along axis 0 of `x` [T, ...], started at x[0]: the env's filter on
+    the energy term's power over one uninterrupted episode. A time constant of 0 returns `x`."""
+    if time_constant_s == 0:
+        return x
+    keep = np.exp(-dt_s / time_constant_s)
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for t in range(1, len(x)):
+        out[t] = keep * out[t - 1] + (1.0 - keep) * x[t]
+    return out
 
 
 def _envs_first(x: np.ndarray, sl: slice) -> np.ndarray:

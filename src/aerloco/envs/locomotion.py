@@ -20,7 +20,7 @@ from aerloco.envs import commands, observations
 from aerloco.envs.config import EnvConfig
 from aerloco.envs.geometry import lowest_point_z
 from aerloco.rewards.compose import RewardConfig, RewardParams, reward_and_terms
-from aerloco.rewards.terms import TERMS, RewardInputs
+from aerloco.rewards.terms import TERMS, RewardInputs, energy_power
 from aerloco.robots.spec import RobotModel
 
 
@@ -43,6 +43,7 @@ class Memory(NamedTuple):
     joint_damping: jax.Array  # [] N m s/rad, every actuated joint
     joint_frictionloss: jax.Array  # [] N m
     push_timer: jax.Array  # [] int32
+    energy_power_w: jax.Array  # [] W, the (filtered) power the energy term charged last step
 
 
 class EnvState(NamedTuple):
@@ -183,6 +184,7 @@ class LocomotionEnv:
             joint_damping=_uniform(jax.random.fold_in(keys[8], 0), self._damping_bounds),
             joint_frictionloss=_uniform(jax.random.fold_in(keys[8], 1), self._frictionloss_bounds),
             push_timer=jnp.int32(round(r.push_interval_s / self.dt)),
+            energy_power_w=jnp.float32(0.0),
         )
         return data, memory
 
@@ -241,6 +243,11 @@ class LocomotionEnv:
             reward_params.soft_joint_limit_factor,
         )
         reward, contributions = reward_and_terms(reward_params, inputs, self.dt)
+        memory = memory._replace(
+            energy_power_w=energy_power(
+                inputs, reward_params.energy_joule_w_per_nm2, reward_params.energy_power_filter_s
+            )
+        )
         step_count = memory.step_count + 1
         terminated = base_contact | ~finite
         time_out = (step_count >= self.episode_length) & ~terminated
@@ -320,6 +327,7 @@ class LocomotionEnv:
             foot_vel_xy=jnp.where(memory.step_count > 0, (foot_pos - memory.foot_pos)[:, :2] / self.dt, 0.0),
             undesired_contacts=undesired,
             step_count=memory.step_count,
+            energy_power_prev_w=memory.energy_power_w,
             dt_s=self.dt,
             action_scale_rad=rb.spec.action_scale_rad,
         )

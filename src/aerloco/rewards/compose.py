@@ -33,6 +33,7 @@ class RewardConfig:
     energy_clip_lin_mps: float = 0.2  # |v_x| floor in the energy scale
     energy_clip_ang_radps: float = 0.2  # |w_z| floor in the energy scale
     energy_joule_w_per_nm2: float = 0.0  # W per (N m)^2: copper loss k sum tau^2 added to the power in R_en
+    energy_power_filter_s: float = 0.0  # time constant of the low-pass filter on that power (0: none)
     # energy_command_weighted: alpha(v_cmd) exp(-P / sigma), alpha = slope / max(|v_cmd,x|, clip) + offset
     energy_fixed_sigma_w: float = 300.0  # W
     energy_alpha_slope_mps: float = 0.3295  # m/s
@@ -49,6 +50,9 @@ class RewardConfig:
             raise ValueError(f"reward composition {self.composition!r} is not one of {COMPOSITIONS}")
         if self.sigma_aux <= 0:
             raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
+        for name in ("energy_joule_w_per_nm2", "energy_power_filter_s"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
 
     def params(self) -> RewardParams:
         """This config as arrays, the form the env carries in its state. Every scalar field maps to the
@@ -82,6 +86,7 @@ class RewardParams(NamedTuple):
     energy_clip_lin_mps: Array
     energy_clip_ang_radps: Array
     energy_joule_w_per_nm2: Array
+    energy_power_filter_s: Array
     energy_fixed_sigma_w: Array
     energy_alpha_slope_mps: Array
     energy_alpha_offset: Array
@@ -117,6 +122,7 @@ def evaluate_terms(p: RewardParams, x: RewardInputs) -> dict[str, Array]:
             "clip_lin": p.energy_clip_lin_mps,
             "clip_ang": p.energy_clip_ang_radps,
             "joule_w_per_nm2": p.energy_joule_w_per_nm2,
+            "power_filter_s": p.energy_power_filter_s,
         },
         "energy_command_weighted": {
             "sigma_w": p.energy_fixed_sigma_w,

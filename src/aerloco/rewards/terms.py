@@ -45,6 +45,7 @@ class RewardInputs(NamedTuple):
     foot_vel_xy: Array  # [F, 2] m/s, world frame
     undesired_contacts: Array  # [] number of non-foot bodies touching the floor
     step_count: Array  # [] control steps since reset (0 on the first step)
+    energy_power_prev_w: Array  # [] W, `energy_power` of the step before (any value on the first step)
     dt_s: float  # control period
     action_scale_rad: float
 
@@ -98,7 +99,7 @@ def energy_reward_of_power(
     clip_lin: float = 0.2,
     clip_ang: float = 0.2,
 ) -> Array:
-    """R_en from the mechanical power sum_j |tau_j qdot_j| (W), any shape, broadcast with the speeds."""
+    """R_en from the power it charges (W, `energy_power`), any shape, broadcast with the speeds."""
     xp = _xp(power_w, lin_vel_x, ang_vel_z)
     scale = sigma_lin * xp.maximum(xp.abs(lin_vel_x), clip_lin) + sigma_ang * xp.maximum(
         xp.abs(ang_vel_z), clip_ang
@@ -106,11 +107,32 @@ def energy_reward_of_power(
     return xp.exp(-power_w / scale)
 
 
-def energy_adaptive(x: RewardInputs, **sigmas: float) -> Array:
-    """`energy_reward` on the measured v_x, w_z and the applied torques."""
-    return energy_reward(
-        x.joint_vel, x.joint_torque, x.base_lin_vel_b[..., 0], x.base_ang_vel_b[..., 2], **sigmas
+def energy_adaptive(
+    x: RewardInputs, joule_w_per_nm2: float = 0.0, power_filter_s: float = 0.0, **sigmas: float
+) -> Array:
+    """`energy_reward` on the measured v_x, w_z and the applied torques, charging `energy_power`."""
+    power = energy_power(x, joule_w_per_nm2, power_filter_s)
+    return energy_reward_of_power(power, x.base_lin_vel_b[..., 0], x.base_ang_vel_b[..., 2], **sigmas)
+
+
+def energy_power(x: RewardInputs, joule_w_per_nm2: float = 0.0, power_filter_s: float = 0.0) -> Array:
+    """The power R_en charges, W: sum_j |tau_j qdot_j| + k sum_j tau_j^2, low-pass filtered.
+
+    R_en = exp(-P / scale) is convex in P, so where P / scale is of order 1 a policy gains by making P
+    bursty (mean exp(-P) > exp(-mean P)): with a copper-loss cost k = 2 a fine-tune learnt to spend
+    1.8x the power in bursts for a 2.8x higher R_en (benchmarks/NOTES.md #33). A first-order filter with
+    time constant `power_filter_s` (about a stride) charges the power averaged over the recent past
+    instead; 0 charges each step's own, as the paper does. The env carries the result to the next step
+    as `energy_power_prev_w`. Returns [] (or [N]).
+    """
+    xp = _xp(x.joint_vel, x.joint_torque)
+    power = _power_l1(x.joint_vel, x.joint_torque) + joule_w_per_nm2 * (x.joint_torque**2).sum(axis=-1)
+    keep = xp.where(
+        (x.step_count == 0) | (power_filter_s <= 0), 0.0, xp.exp(-x.dt_s / xp.maximum(power_filter_s, 1e-9))
     )
+    # Without a filter the memory is never read, so a non-finite one cannot leak in.
+    prev = xp.where(keep > 0, x.energy_power_prev_w, 0.0)
+    return keep * prev + (1.0 - keep) * power
 
 
 def energy_command_weighted(
