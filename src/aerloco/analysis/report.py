@@ -97,11 +97,8 @@ class SpeedResult:
         """Inverse of :meth:`to_dict`; ``None`` reads back as ``nan``."""
         scalars = ("command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot")
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
-        for key in (
-            "energy_reward_mean",
-            "reward_per_s",
-            "torque_sq_sum_nm2",
-        ):  # absent from results written before them
+        optional = ("energy_reward_mean", "reward_per_s", "torque_sq_sum_nm2")  # absent from older results
+        for key in optional:
             values[key] = math.nan if data.get(key) is None else float(data[key])
         stored = data.get("reward_terms_per_s", {})
         terms = {k: math.nan if v is None else float(v) for k, v in stored.items()}
@@ -183,6 +180,7 @@ def speed_result_from_rollout(
         kept = np.abs(as_env_major(signal, 1, name, dtype=float)[keep, skip:])
         return tuple(float(v) for v in np.percentile(kept.reshape(-1, kept.shape[-1]), 99, axis=0))
 
+    torque_sq = None if joint_torque is None else np.square(np.asarray(joint_torque, float)).sum(-1)
     return SpeedResult(
         command_vx=summary.command_vx,
         measured_vx=summary.measured_vx,
@@ -196,9 +194,7 @@ def speed_result_from_rollout(
         reward_terms_per_s={n: kept_mean(v, n) / dt for n, v in (reward_terms or {}).items()},
         joint_speed_p99_radps=kept_p99(joint_vel, "joint_vel"),
         joint_torque_p99_nm=kept_p99(joint_torque, "joint_torque"),
-        torque_sq_sum_nm2=math.nan
-        if joint_torque is None
-        else kept_mean(np.square(joint_torque).sum(-1), "tau^2"),
+        torque_sq_sum_nm2=kept_mean(torque_sq, "joint_torque"),
     )
 
 

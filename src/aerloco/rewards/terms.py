@@ -86,7 +86,7 @@ def energy_reward(
     Args: joint_vel, joint_torque [N, J] (rad/s, N m); lin_vel_x, ang_vel_z [N] (body frame, m/s, rad/s).
     Returns: [N] in (0, 1].
     """
-    power = _power_l1(joint_vel, joint_torque) + joule_w_per_nm2 * (joint_torque**2).sum(axis=-1)
+    power = _charged_power(joint_vel, joint_torque, joule_w_per_nm2)
     return energy_reward_of_power(power, lin_vel_x, ang_vel_z, sigma_lin, sigma_ang, clip_lin, clip_ang)
 
 
@@ -126,7 +126,7 @@ def energy_power(x: RewardInputs, joule_w_per_nm2: float = 0.0, power_filter_s: 
     as `energy_power_prev_w`. Returns [] (or [N]).
     """
     xp = _xp(x.joint_vel, x.joint_torque)
-    power = _power_l1(x.joint_vel, x.joint_torque) + joule_w_per_nm2 * (x.joint_torque**2).sum(axis=-1)
+    power = _charged_power(x.joint_vel, x.joint_torque, joule_w_per_nm2)
     keep = xp.where(
         (x.step_count == 0) | (power_filter_s <= 0), 0.0, xp.exp(-x.dt_s / xp.maximum(power_filter_s, 1e-9))
     )
@@ -157,6 +157,11 @@ def energy_command_weighted(
 def mech_power_l1(x: RewardInputs) -> Array:
     """sum_j |tau_j qdot_j| (W): the fixed energy penalty of the baselines."""
     return _power_l1(x.joint_vel, x.joint_torque)
+
+
+def _charged_power(joint_vel: Array, joint_torque: Array, joule_w_per_nm2: float) -> Array:
+    """sum_j |tau_j qdot_j| + k sum_j tau_j^2 over the last axis, W."""
+    return _power_l1(joint_vel, joint_torque) + joule_w_per_nm2 * (joint_torque**2).sum(axis=-1)
 
 
 def _power_l1(joint_vel: Array, joint_torque: Array) -> Array:
