@@ -28,6 +28,10 @@ CASES = [
         ["train", "--set", "env.observations.history_steps=0"],
         "observations.history_steps must be an integer >= 1, got 0",
     ),
+    (
+        ["train", "--set", "env.physics.actuator_lag_s=-0.02"],
+        "physics.actuator_lag_s must be >= 0 s, got -0.02",
+    ),
     (["train", "--set", "seed"], "override 'seed' is not key=value"),
     (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
     (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),

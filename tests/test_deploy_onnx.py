@@ -96,6 +96,7 @@ def test_manifest_fields(exported, go2_model):
     manifest = load_manifest(json_path)
     assert manifest.observation_size == 48 and manifest.joint_names == go2_model.joint_names
     assert "joint_damping_range_nm_s_per_rad" not in doc["training_physics"]  # not randomised
+    assert "actuator_lag_s" not in doc["training_physics"]  # ideal servos: shipped policy.json unchanged
 
 
 def test_manifest_names_randomised_joint_ranges(exported, go2_model):
@@ -112,6 +113,19 @@ def test_manifest_names_randomised_joint_ranges(exported, go2_model):
     assert physics["joint_damping_range_nm_s_per_rad"] == [0.0, 2.0]
     assert physics["joint_frictionloss_range_nm"] == [0.0, 0.2]
     assert physics["joint_damping_nm_s_per_rad"] == 0.0  # the constant --training-joints applies
+
+
+def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
+    import dataclasses
+
+    from aerloco.deploy.manifest import manifest_from_training
+    from aerloco.robots.spec import PhysicsConfig
+
+    policy = exported[0]
+    env = dataclasses.replace(policy.cfg.env, physics=PhysicsConfig(actuator_lag_s=0.02))
+    cfg = dataclasses.replace(policy.cfg, env=env)
+    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
+    assert manifest.training_physics["actuator_lag_s"] == 0.02
 
 
 def test_manifest_rejects_inconsistent_fields(exported, tmp_path):

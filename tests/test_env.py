@@ -31,17 +31,21 @@ def step(env):
     return lambda state, action: jitted(*jax.device_put((state, action), device))
 
 
-def test_mjx_step_matches_mujoco_c():
+@pytest.mark.parametrize("lag_s", [0.0, 0.02])
+def test_mjx_step_matches_mujoco_c(lag_s):
     # In float64 with a converged solver the two implementations agree to round-off: measured 3.9e-12 rad
     # and 1.9e-10 rad/s after 50 steps. float32 (training's precision) gives no machine-independent
     # bound: its solve at the third step differs from float64's by up to 74 rad/s^2 in qacc on one
-    # CPU, and after 50 steps the gap was 9.8e-3 rad there against 1.6e-4 rad on another.
-    robot = build_model(GO2, PhysicsConfig(solver_iterations=50, line_search_iterations=20))
+    # CPU, and after 50 steps the gap was 9.8e-3 rad there against 1.6e-4 rad on another. With lagged
+    # servos MJX integrates their filter as MuJoCo does.
+    physics = PhysicsConfig(solver_iterations=50, line_search_iterations=20, actuator_lag_s=lag_s)
+    robot = build_model(GO2, physics)
     m = robot.mj_model
     d = mujoco.MjData(m)
     d.qpos[:] = m.qpos0
     d.qpos[2] = 0.27
     d.qpos[robot.qpos_adr] = robot.default_joint_pos_rad
+    d.act[:] = robot.default_joint_pos_rad[: m.na]
     d.ctrl[:] = robot.default_joint_pos_rad + 0.2 * np.sin(np.arange(12))
     with jax.enable_x64(True):
         mx, dx = mjx.put_model(m), mjx.put_data(m, d)
@@ -50,9 +54,24 @@ def test_mjx_step_matches_mujoco_c():
             mujoco.mj_step(m, d)
             dx = mjx_step(mx, dx)
         qpos, qvel = np.asarray(dx.qpos), np.asarray(dx.qvel)
+        act = np.asarray(dx.act)
     assert d.ncon == 4 and qpos.dtype == np.float64
     np.testing.assert_allclose(qpos, d.qpos, atol=1e-8)
     np.testing.assert_allclose(qvel, d.qvel, atol=1e-7)
+    np.testing.assert_allclose(act, d.act, atol=1e-10)
+    if lag_s:  # 50 steps = 12.5 time constants: the servos have all but reached their targets
+        np.testing.assert_allclose(d.act, d.ctrl, atol=1e-5)
+
+
+def test_lagged_servos_start_each_episode_at_their_target(go2_model):
+    lagged = build_model(GO2, PhysicsConfig(actuator_lag_s=0.02))
+    env = LocomotionEnv(lagged, EnvConfig(num_envs=2), aer_seed())
+    data = env.reset(jax.random.PRNGKey(0)).data
+    ctrl = np.asarray(data.ctrl)
+    np.testing.assert_array_equal(np.asarray(data.act), ctrl)
+    assert np.abs(ctrl - go2_model.default_joint_pos_rad).max() > 0  # the reset's random joint offsets
+    # The ideal servos have no activation to set.
+    assert env.mx.na == 12 and LocomotionEnv(go2_model, EnvConfig(num_envs=2), aer_seed()).mx.na == 0
 
 
 def test_zero_action_stands_until_the_time_out(env, step):

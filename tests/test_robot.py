@@ -87,6 +87,47 @@ def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
     np.testing.assert_allclose(m.dof_frictionloss[actuated], 0.2)
 
 
+def test_actuator_lag_filters_each_pd_target():
+    from aerloco.deploy.sim2sim import lagged_target
+    from aerloco.robots.spec import PhysicsConfig
+
+    lagged = build_model(GO2, PhysicsConfig(actuator_lag_s=0.02))
+    m = lagged.mj_model
+    assert m.na == 12 and (m.actuator_dyntype == mujoco.mjtDyn.mjDYN_FILTEREXACT).all()
+    np.testing.assert_allclose(m.actuator_dynprm[:, 0], 0.02)
+    d = mujoco.MjData(m)
+    d.qpos[:] = m.qpos0
+    d.qpos[lagged.qpos_adr] = lagged.default_joint_pos_rad
+    d.act[:] = lagged.default_joint_pos_rad
+    d.ctrl[:] = lagged.default_joint_pos_rad + 0.1
+    mujoco.mj_step(m, d)
+    # The force reads the activation of the step's start: the servo still holds the standing pose (an
+    # ideal PD would push kp x 0.1 = 2.5 N m), and the activation closes 1 - exp(-0.005 / 0.02) = 0.22120
+    # of the 0.1 rad gap.
+    np.testing.assert_allclose(d.actuator_force, 0.0, atol=1e-12)
+    np.testing.assert_allclose(d.act - lagged.default_joint_pos_rad, 0.1 * (1 - np.exp(-0.25)), rtol=1e-12)
+    # sim2sim's NumPy lag of the target, fed to an ideal servo, walks the same trajectory as the lagged
+    # servo does in MuJoCo: the two conventions (what the force reads, when the target moves) agree.
+    ideal = build_model(GO2).mj_model
+    a, b = mujoco.MjData(m), mujoco.MjData(ideal)
+    for d in (a, b):
+        d.qpos[:] = m.qpos0
+        d.qpos[2] = 0.5
+        d.qpos[lagged.qpos_adr] = lagged.default_joint_pos_rad
+    a.act[:] = servo = lagged.default_joint_pos_rad
+    target = lagged.default_joint_pos_rad + 0.3 * np.sin(np.arange(12))
+    a.ctrl[:] = target
+    for _ in range(40):
+        b.ctrl[:] = servo
+        mujoco.mj_step(m, a)
+        mujoco.mj_step(ideal, b)
+        servo = lagged_target(servo, target, m.opt.timestep, 0.02)
+    np.testing.assert_allclose(a.qpos, b.qpos, atol=1e-12)
+    np.testing.assert_allclose(a.actuator_force, b.actuator_force, atol=1e-9)
+    assert np.abs(a.actuator_force).max() > 1.0  # the servos did move the legs
+    np.testing.assert_array_equal(lagged_target(servo, target, 0.005, 0.0), target)
+
+
 def test_a_robot_folder_without_image_or_mesh_files_builds(tmp_path, monkeypatch):
     """ANYmal C's materials name PNG textures; the training model drops them, so XML files suffice."""
     import os

@@ -13,7 +13,7 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     observation_notes, onnx: {file, input, output, opset, normalization},
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
-                               training drew them per env)
+                               training drew them per env, and actuator_lag_s where its servos lagged)
 """
 
 from __future__ import annotations
@@ -172,7 +172,8 @@ def manifest_from_training(
             "joint_frictionloss_nm": frictionloss,
             "actuators": "PD position servos (MuJoCo) with the kp, kd and torque limits above",
         }
-        | _randomised_joints(cfg.env.randomization),
+        | _randomised_joints(cfg.env.randomization)
+        | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {}),
     )
 
 

@@ -5,8 +5,9 @@ What differs from training, on purpose: every Menagerie collision geom collides 
 with the floor and with each other), Menagerie's own solver settings (for the Go2: Newton, 100 iterations,
 elliptic cones, impratio 100), its joint damping (Go2: 2 Nm s/rad, training: 0), frictionloss (0.2 Nm,
 training: 0) and armature, and its torque motors. The PD law of policy.json runs here at the physics rate:
-``tau = clip(kp (q_target - q) - kd qdot, +-limit)``, written to ``data.ctrl``. The timestep is policy.json's
-physics_dt_s by default so that the control period and decimation are the trained ones.
+``tau = clip(kp (q_target - q) - kd qdot, +-limit)``, written to ``data.ctrl``; where training lagged its
+servos (training_physics.actuator_lag_s), q_target is lagged the same way (`lagged_target`). The timestep
+is policy.json's physics_dt_s by default so that the control period and decimation are the trained ones.
 
 Per control step we record, after the last substep:
 
@@ -109,6 +110,14 @@ class Sim2SimResult:
 
 
 # ---------------------------------------------------------------------------------------------- pure maths
+def lagged_target(servo_rad: np.ndarray, q_target_rad: np.ndarray, dt_s: float, lag_s: float) -> np.ndarray:
+    """The servo's target after one physics step of `dt_s` towards `q_target_rad` [J], as MuJoCo's
+    filterexact dynamics of the training model integrate it; `lag_s` 0 follows the target at once."""
+    if lag_s == 0:
+        return q_target_rad
+    return servo_rad + (q_target_rad - servo_rad) * (1.0 - math.exp(-dt_s / lag_s))
+
+
 def pd_torque_nm(
     q_target_rad: np.ndarray,
     q_rad: np.ndarray,
@@ -370,6 +379,8 @@ def rollout_speed(
     contacts, vx, power = np.zeros((steps, f), bool), np.zeros(steps), np.zeros(steps)
     joint_vel, joint_torque = np.zeros((steps, j)), np.zeros((steps, j))
     d = standing_data(sim, default)
+    lag_s = float(manifest.training_physics.get("actuator_lag_s", 0.0))
+    servo_target = default.copy()
     last_action = np.zeros(j)
     fall_step, reason, leg_steps = None, None, 0
     obs = np.zeros(manifest.observation_size, np.float32)
@@ -383,10 +394,13 @@ def rollout_speed(
         action = np.where(np.isfinite(action), action, 0.0)  # as the env does
         q_target = default + manifest.action_scale_rad * action
         substep_power = 0.0
+        if lag_s == 0:
+            servo_target = q_target
         for _ in range(sim.decimation):
-            tau = pd_torque_nm(q_target, d.qpos[sim.qpos_adr], d.qvel[sim.qvel_adr], kp, kd, limit)
+            tau = pd_torque_nm(servo_target, d.qpos[sim.qpos_adr], d.qvel[sim.qvel_adr], kp, kd, limit)
             d.ctrl[sim.actuator_ids] = tau / sim.actuator_gear
             mujoco.mj_step(m, d)
+            servo_target = lagged_target(servo_target, q_target, m.opt.timestep, lag_s)
             substep_power += float(np.abs(d.actuator_force[sim.actuator_ids] * d.qvel[sim.qvel_adr]).sum())
         if _diverged(d):
             fall_step = t if fall_step is None else fall_step

@@ -95,6 +95,7 @@ class LocomotionEnv:
         clearance = d.geom_xpos[foot, 2].min() - self.robot.foot_radius_m.max()
         d.qpos[2] += 0.005 - clearance
         d.ctrl[:] = self.robot.default_joint_pos_rad
+        d.act[:] = d.ctrl[: m.na]  # a lagged servo (physics.actuator_lag_s) starts at its target
         mujoco.mj_forward(m, d)
         return mjx.put_data(m, d)
 
@@ -165,7 +166,13 @@ class LocomotionEnv:
         qpos = d.qpos.at[3:7].set(quat).at[self._qpos_adr].set(joint)
         base_vel = jax.random.uniform(keys[2], (6,), minval=-r.init_base_vel_mps, maxval=r.init_base_vel_mps)
         qvel = jnp.zeros_like(d.qvel).at[:6].set(base_vel)
-        data = d.replace(qpos=qpos, qvel=qvel, ctrl=joint, qacc_warmstart=jnp.zeros_like(d.qacc_warmstart))
+        data = d.replace(
+            qpos=qpos,
+            qvel=qvel,
+            ctrl=joint,
+            act=joint[: d.act.shape[0]],
+            qacc_warmstart=jnp.zeros_like(d.qacc_warmstart),
+        )
         j, f = self.action_size, len(self.robot.foot_geom_ids)
         memory = Memory(
             key=keys[3],

@@ -33,6 +33,14 @@ class PhysicsConfig:
     # Passive joint terms; None keeps the robot spec's (0 for the Go2, whose Menagerie model has 2 and 0.2).
     joint_damping_nm_s_per_rad: float | None = None
     joint_frictionloss_nm: float | None = None
+    # Time constant (s) of a first-order lag between each PD target and the servo, MuJoCo's filterexact
+    # actuator dynamics; 0 is the ideal PD. A real motor does not follow its target at once (the official
+    # AER code drives its Go1 through an actuator network fitted to such responses).
+    actuator_lag_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        if not self.actuator_lag_s >= 0:
+            raise ValueError(f"physics.actuator_lag_s must be >= 0 s, got {self.actuator_lag_s}")
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -114,7 +122,7 @@ def build_model(
     _name_feet(spec, robot)
     _set_options(spec, physics)
     _set_joints(spec, *passive_joint_terms(robot, physics))
-    limits = _to_position_servos(spec, robot)
+    limits = _to_position_servos(spec, robot, physics.actuator_lag_s)
     if not keep_visuals:
         _drop_visual_assets(spec)
     floor = _feet_only_collisions(spec, robot, physics)
@@ -157,9 +165,10 @@ def _set_joints(spec: mujoco.MjSpec, damping_nm_s_per_rad: float, frictionloss_n
         joint.frictionloss = frictionloss_nm
 
 
-def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec) -> dict[str, float]:
-    """Replaces the actuators by PD servos; returns each one's torque limit: its forcerange where the model
-    gives one (position actuators, e.g. Go1), else the ctrlrange of its torque motor (Go2)."""
+def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec, lag_s: float) -> dict[str, float]:
+    """Replaces the actuators by PD servos, their targets lagged by `lag_s` where > 0; returns each one's
+    torque limit: its forcerange where the model gives one (position actuators, e.g. Go1), else the
+    ctrlrange of its torque motor (Go2)."""
     limits = {}
     for act in spec.actuators:
         source = act.forcerange if np.any(act.forcerange) else act.ctrlrange
@@ -167,7 +176,9 @@ def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec) -> dict[str, floa
         if limit <= 0:
             raise RobotModelError(f"actuator {act.name!r} has no force or control range for its torque limit")
         limits[act.name] = limit
-        act.set_to_position(kp=robot.kp_nm_per_rad, kv=robot.kd_nm_s_per_rad)
+        # MuJoCo's convention for a lagged servo: filterexact dynamics, and the force reads the activation
+        # of the start of the physics step (actearly off), so the target also waits one physics step.
+        act.set_to_position(kp=robot.kp_nm_per_rad, kv=robot.kd_nm_s_per_rad, timeconst=lag_s or -1)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = np.array([-limit, limit])
