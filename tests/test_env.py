@@ -183,6 +183,12 @@ def test_energy_power_filter_carries_the_charged_power_between_steps(env, step):
     np.testing.assert_allclose(first.memory.energy_power_w, p1, rtol=1e-5)
     np.testing.assert_allclose(second.memory.energy_power_w, 0.5 * p1 + 0.5 * p2, rtol=1e-5)
     assert np.all(np.abs(p2 - p1) > 1.0)  # the filter is seen: the two steps' powers differ
+    # A batch started at random episode progress (training's first) charges its first step's own power
+    # too, not half of it against an empty memory.
+    started = env.reset(jax.random.PRNGKey(3), cfg.params())
+    started = env.with_random_episode_progress(started, jax.random.PRNGKey(4))
+    assert (np.asarray(started.memory.step_count) > 0).all()
+    np.testing.assert_allclose(step(started, jnp.zeros((4, 12))).memory.energy_power_w, p1, rtol=1e-5)
 
 
 def test_curriculum_widens_and_clamps():

@@ -135,7 +135,10 @@ def test_energy_power_filter_blends_the_last_charged_power():
     x = inputs(energy_power_prev_w=np.array(100.0))
     assert float(energy_power(x, power_filter_s=half)) == pytest.approx(61.5)
     assert float(energy_power(x)) == pytest.approx(23.0)  # no filter: this step's own
-    assert float(energy_power(x._replace(step_count=np.array(0)), power_filter_s=half)) == pytest.approx(23.0)
+    # Before an episode's first charge the memory is negative: that step charges its own, whatever the
+    # step count (a batch started at random episode progress).
+    fresh = x._replace(energy_power_prev_w=np.array(-1.0))
+    assert float(energy_power(fresh, power_filter_s=half)) == pytest.approx(23.0)
     # Without a filter a non-finite memory cannot leak in.
     assert float(energy_power(inputs(energy_power_prev_w=np.array(np.inf)))) == pytest.approx(23.0)
 

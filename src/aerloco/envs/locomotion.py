@@ -43,7 +43,7 @@ class Memory(NamedTuple):
     joint_damping: jax.Array  # [] N m s/rad, every actuated joint
     joint_frictionloss: jax.Array  # [] N m
     push_timer: jax.Array  # [] int32
-    energy_power_w: jax.Array  # [] W, the (filtered) power the energy term charged last step
+    energy_power_w: jax.Array  # [] W, the (filtered) power the energy term charged last step; -1: none yet
 
 
 class EnvState(NamedTuple):
@@ -191,7 +191,7 @@ class LocomotionEnv:
             joint_damping=_uniform(jax.random.fold_in(keys[8], 0), self._damping_bounds),
             joint_frictionloss=_uniform(jax.random.fold_in(keys[8], 1), self._frictionloss_bounds),
             push_timer=jnp.int32(round(r.push_interval_s / self.dt)),
-            energy_power_w=jnp.float32(0.0),
+            energy_power_w=jnp.float32(-1.0),
         )
         return data, memory
 

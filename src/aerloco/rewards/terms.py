@@ -45,7 +45,7 @@ class RewardInputs(NamedTuple):
     foot_vel_xy: Array  # [F, 2] m/s, world frame
     undesired_contacts: Array  # [] number of non-foot bodies touching the floor
     step_count: Array  # [] control steps since reset (0 on the first step)
-    energy_power_prev_w: Array  # [] W, `energy_power` of the step before (any value on the first step)
+    energy_power_prev_w: Array  # [] W, `energy_power` of the step before; < 0 before an episode's first
     dt_s: float  # control period
     action_scale_rad: float
 
@@ -123,13 +123,14 @@ def energy_power(x: RewardInputs, joule_w_per_nm2: float = 0.0, power_filter_s: 
     1.8x the power in bursts for a 2.8x higher R_en (benchmarks/NOTES.md #33). A first-order filter with
     time constant `power_filter_s` (about a stride) charges the power averaged over the recent past
     instead; 0 charges each step's own, as the paper does. The env carries the result to the next step
-    as `energy_power_prev_w`. Returns [] (or [N]).
+    as `energy_power_prev_w`, negative until an episode's first step has charged its own power (a
+    marker rather than the step count, which a batch started at random episode progress does not
+    begin at 0). Returns [] (or [N]).
     """
     xp = _xp(x.joint_vel, x.joint_torque)
     power = _charged_power(x.joint_vel, x.joint_torque, joule_w_per_nm2)
-    keep = xp.where(
-        (x.step_count == 0) | (power_filter_s <= 0), 0.0, xp.exp(-x.dt_s / xp.maximum(power_filter_s, 1e-9))
-    )
+    fresh = x.energy_power_prev_w < 0
+    keep = xp.where(fresh | (power_filter_s <= 0), 0.0, xp.exp(-x.dt_s / xp.maximum(power_filter_s, 1e-9)))
     # Without a filter the memory is never read, so a non-finite one cannot leak in.
     prev = xp.where(keep > 0, x.energy_power_prev_w, 0.0)
     return keep * prev + (1.0 - keep) * power
