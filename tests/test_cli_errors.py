@@ -32,6 +32,10 @@ CASES = [
         ["train", "--set", "env.physics.actuator_lag_s=-0.02"],
         "physics.actuator_lag_s must be >= 0 s, got -0.02",
     ),
+    (
+        ["train", "--task", "go1-aer", "--set", "env.hip_action_scale_factor=0"],
+        "hip_action_scale_factor must be > 0, got 0.0",
+    ),
     (["train", "--set", "seed"], "override 'seed' is not key=value"),
     (["train", "--num-envs", "-4"], "num_envs must be >= 1, got -4"),
     (["train", "--max-iterations", "0"], "max_iterations must be >= 1, got 0"),

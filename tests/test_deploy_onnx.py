@@ -73,7 +73,7 @@ def test_manifest_fields(exported, go2_model):
     np.testing.assert_allclose(doc["default_joint_pos_rad"], go2_model.default_joint_pos_rad)
     np.testing.assert_allclose(doc["torque_limit_nm"], go2_model.torque_limit_nm)
     assert doc["kp_nm_per_rad"] == [25.0] * 12 and doc["kd_nm_s_per_rad"] == [0.5] * 12
-    assert doc["action_scale_rad"] == 0.25
+    assert doc["format_version"] == 2 and doc["action_scale_rad"] == [0.25] * 12
     assert doc["action_formula"] == "q_target = default + action_scale * action"
     assert doc["physics_dt_s"] == 0.005 and doc["decimation"] == 4
     assert doc["control_dt_s"] == pytest.approx(0.02)
@@ -128,6 +128,24 @@ def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
     assert manifest.training_physics["actuator_lag_s"] == 0.02
 
 
+def test_manifest_gives_the_hip_scale_per_joint_and_reads_format_1(exported, go2_model, tmp_path):
+    import dataclasses
+
+    from aerloco.deploy.manifest import load_manifest, manifest_from_training, manifest_to_dict
+
+    policy = exported[0]
+    cfg = dataclasses.replace(
+        policy.cfg, env=dataclasses.replace(policy.cfg.env, hip_action_scale_factor=0.5)
+    )
+    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
+    assert manifest.action_scale_rad == (0.125, 0.25, 0.25) * 4  # FL hip, thigh, calf, FR hip, ...
+    # A format 1 file (the shipped policies') gives one number for every joint.
+    doc = manifest_to_dict(manifest) | {"format_version": 1, "action_scale_rad": 0.25}
+    old = tmp_path / "policy.json"
+    old.write_text(json.dumps(doc))
+    assert load_manifest(old).action_scale_rad == (0.25,) * 12
+
+
 def test_manifest_rejects_inconsistent_fields(exported, tmp_path):
     from aerloco.deploy.manifest import ManifestError, load_manifest
 
@@ -141,6 +159,11 @@ def test_manifest_rejects_inconsistent_fields(exported, tmp_path):
     doc["observation_history_steps"] = 2  # 2 x 48 frames are not the 48 entries observation_size says
     bad.write_text(json.dumps(doc))
     with pytest.raises(ManifestError, match="give 96, observation_size says 48"):
+        load_manifest(bad)
+    doc["observation_history_steps"] = 1
+    doc["action_scale_rad"] = [0.25] * 11
+    bad.write_text(json.dumps(doc))
+    with pytest.raises(ManifestError, match="action_scale_rad has 11 entries, joint_names has 12"):
         load_manifest(bad)
     del doc["joint_names"]
     bad.write_text(json.dumps(doc))

@@ -20,7 +20,9 @@ from aerloco.robots import GO2, PhysicsConfig, build_model
 @pytest.fixture(scope="module")
 def env(go2_model):
     # 2 s episodes (100 control steps): long enough to stand, short enough to time out within a test.
-    return LocomotionEnv(go2_model, EnvConfig(num_envs=4, episode_length_s=2.0), aer_seed())
+    # Hips at half scale (the Go1's setting) let one test see a per-joint scale reach the servos.
+    cfg = EnvConfig(num_envs=4, episode_length_s=2.0, hip_action_scale_factor=0.5)
+    return LocomotionEnv(go2_model, cfg, aer_seed())
 
 
 @pytest.fixture(scope="module")
@@ -87,6 +89,14 @@ def test_zero_action_stands_until_the_time_out(env, step):
     state = step(state, jnp.zeros((4, 12)))
     assert bool(state.time_out.all()) and not bool(state.terminated.any())
     assert int(state.memory.step_count.max()) == 0  # all were reset
+
+
+def test_actions_set_joint_targets_with_half_scale_at_the_hips(env, step, go2_model):
+    state = step(env.reset(jax.random.PRNGKey(2)), jnp.ones((4, 12)))
+    assert not bool(state.terminated.any())
+    # target = default + scale * action: 0.25 x 0.5 rad at the hips (first of each leg), 0.25 elsewhere.
+    expected = go2_model.default_joint_pos_rad + np.array([0.125, 0.25, 0.25] * 4)
+    np.testing.assert_allclose(np.asarray(state.data.ctrl), np.broadcast_to(expected, (4, 12)), atol=1e-6)
 
 
 def test_flipped_robot_terminates_and_is_reset(env, step):

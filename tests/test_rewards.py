@@ -92,6 +92,13 @@ def test_three_foot_support_counts_stance_feet(contact, expected):
     assert TERMS["stance_feet_ge3_indicator"](inputs(foot_contact=np.array(contact, float))) == expected
 
 
+def test_smoothness_terms_weigh_each_joint_by_its_action_scale():
+    # A half-scale first joint: (0.125 x 0.1)^2 + (0.25 x 0.4)^2 and (0.125 x 0.0)^2 + (0.25 x 0.3)^2.
+    x = inputs(action_scale_rad=np.array([0.125, 0.25]))
+    assert TERMS["action_smoothness_1_l2"](x) == pytest.approx(0.125**2 * 0.01 + 0.25**2 * 0.16)
+    assert TERMS["action_smoothness_2_l2"](x) == pytest.approx(0.25**2 * 0.09)
+
+
 def test_smoothness_terms_are_off_right_after_reset():
     assert TERMS["action_smoothness_1_l2"](inputs(step_count=np.array(0))) == 0.0
     assert TERMS["action_smoothness_2_l2"](inputs(step_count=np.array(1))) == 0.0

@@ -1,5 +1,7 @@
 """The Go2 training model as built from Menagerie through MjSpec."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -126,6 +128,24 @@ def test_actuator_lag_filters_each_pd_target():
     np.testing.assert_allclose(a.actuator_force, b.actuator_force, atol=1e-9)
     assert np.abs(a.actuator_force).max() > 1.0  # the servos did move the legs
     np.testing.assert_array_equal(lagged_target(servo, target, 0.005, 0.0), target)
+
+
+def test_hip_joints_and_their_action_scale(go2_model):
+    from aerloco.robots import ANYMAL_C, GO1
+
+    hips = [n for n, h in zip(go2_model.joint_names, go2_model.hip_joint_mask, strict=True) if h]
+    assert hips == ["FL_hip_joint", "FR_hip_joint", "RL_hip_joint", "RR_hip_joint"]
+    np.testing.assert_array_equal(go2_model.action_scale_rad(1.0), 0.25)
+    # Walk-these-ways' Go1: 0.25 rad per unit action, halved at the hips.
+    go1 = build_model(GO1)
+    assert GO1.hip_action_scale_factor == 0.5
+    np.testing.assert_array_equal(go1.action_scale_rad(0.5), [0.125, 0.25, 0.25] * 4)
+    anymal = build_model(ANYMAL_C)  # abduction joints are named HAA
+    assert [anymal.joint_names[i] for i in np.flatnonzero(anymal.hip_joint_mask)] == [
+        "LF_HAA", "RF_HAA", "LH_HAA", "RH_HAA",
+    ]  # fmt: skip
+    with pytest.raises(RobotModelError, match=r"hip pattern '\.\*_abad' matches no joint"):
+        build_model(dataclasses.replace(GO2, hip_joints=r".*_abad"))
 
 
 def test_a_robot_folder_without_image_or_mesh_files_builds(tmp_path, monkeypatch):

@@ -13,8 +13,11 @@ from aerloco.envs.observations import critic_size, policy_size
 from aerloco.policy import Policy
 from aerloco.policy import _template as policy_template
 from aerloco.robots import ROBOTS, build_model
+from aerloco.runner import load_config
 from aerloco.tasks import TASKS, make_task
 from conftest import SHIPPED_ROLLOUT
+
+POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
 
 @pytest.mark.parametrize("task", sorted(TASKS))
@@ -55,6 +58,16 @@ def test_each_task_simulates_with_its_robots_newton_iterations():
     }  # fmt: skip
     cfg = apply_overrides(make_task("anymal-c-velocity"), ["env.physics.solver_iterations=4"])
     assert build_model(ROBOTS[cfg.robot], cfg.env.physics).mj_model.opt.iterations == 4
+
+
+def test_go1_tasks_halve_the_hip_action_scale_and_older_configs_keep_one():
+    factors = {task: make_task(task).env.hip_action_scale_factor for task in TASKS}
+    assert factors == {
+        "go2-aer": 1.0, "go2-velocity": 1.0, "go1-aer": 0.5, "go1-velocity": 0.5,
+        "anymal-c-aer": 1.0, "anymal-c-velocity": 1.0,
+    }  # fmt: skip
+    # The shipped Go1 policies were trained before the field existed, at one scale for every joint.
+    assert load_config(POLICIES / "go1-aer" / "config.yaml").env.hip_action_scale_factor == 1.0
 
 
 def test_each_robot_gets_its_own_isaac_lab_velocity_weights():

@@ -102,10 +102,12 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
         raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
     robot, default, _, reward = TASKS[task]
     preset = preset or default
-    physics = PhysicsConfig(solver_iterations=ROBOTS[robot].solver_iterations)
-    return TaskConfig(
-        task=task, preset=preset, robot=robot, env=EnvConfig(physics=physics), reward=reward(preset, robot)
+    spec = ROBOTS[robot]
+    env = EnvConfig(
+        physics=PhysicsConfig(solver_iterations=spec.solver_iterations),
+        hip_action_scale_factor=spec.hip_action_scale_factor,
     )
+    return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward(preset, robot))
 
 
 def build_env(cfg: TaskConfig):

@@ -5,7 +5,7 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
 
     format_version, robot, menagerie_model, scene, task, preset, source, iteration,
     joint_names [J] (policy / actuator order), foot_names [F],
-    default_joint_pos_rad [J], action_scale_rad, action_formula,
+    default_joint_pos_rad [J], action_scale_rad [J], action_formula,
     kp_nm_per_rad [J], kd_nm_s_per_rad [J], torque_limit_nm [J], pd_formula,
     control_dt_s, physics_dt_s, decimation,
     observation: [{name, size, scale, unit}, ...] of one frame in input order,
@@ -14,6 +14,9 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
                                training drew them per env, and actuator_lag_s where its servos lagged)
+
+Format 2 gives `action_scale_rad` per joint (the Go1's hips move half as far per unit action); format 1
+files, whose one number serves every joint, still load.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ if TYPE_CHECKING:
     from aerloco.policy import Policy
     from aerloco.robots.spec import RobotModel
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 ONNX_FILE = "policy.onnx"
 MANIFEST_FILE = "policy.json"
 ONNX_INPUT = "obs"
@@ -87,7 +90,7 @@ class PolicyManifest:
     joint_names: tuple[str, ...]
     foot_names: tuple[str, ...]
     default_joint_pos_rad: tuple[float, ...]
-    action_scale_rad: float
+    action_scale_rad: tuple[float, ...]
     kp_nm_per_rad: tuple[float, ...]
     kd_nm_s_per_rad: tuple[float, ...]
     torque_limit_nm: tuple[float, ...]
@@ -147,7 +150,7 @@ def manifest_from_training(
         joint_names=tuple(robot.joint_names),
         foot_names=tuple(spec.foot_geoms),
         default_joint_pos_rad=_floats(robot.default_joint_pos_rad),
-        action_scale_rad=float(spec.action_scale_rad),
+        action_scale_rad=_floats(robot.action_scale_rad(cfg.env.hip_action_scale_factor)),
         # The env's PD servos share one gain pair; per-joint lists let a deployment tune joints separately.
         kp_nm_per_rad=(float(spec.kp_nm_per_rad),) * j,
         kd_nm_s_per_rad=(float(spec.kd_nm_s_per_rad),) * j,
@@ -200,7 +203,7 @@ def manifest_to_dict(m: PolicyManifest) -> dict[str, Any]:
         "joint_names": list(m.joint_names),
         "foot_names": list(m.foot_names),
         "default_joint_pos_rad": list(m.default_joint_pos_rad),
-        "action_scale_rad": m.action_scale_rad,
+        "action_scale_rad": list(m.action_scale_rad),
         "action_formula": ACTION_FORMULA,
         "kp_nm_per_rad": list(m.kp_nm_per_rad),
         "kd_nm_s_per_rad": list(m.kd_nm_s_per_rad),
@@ -241,7 +244,7 @@ def manifest_from_dict(doc: Mapping[str, Any]) -> PolicyManifest:
             joint_names=tuple(str(n) for n in doc["joint_names"]),
             foot_names=tuple(str(n) for n in doc["foot_names"]),
             default_joint_pos_rad=_floats(doc["default_joint_pos_rad"]),
-            action_scale_rad=float(doc["action_scale_rad"]),
+            action_scale_rad=_action_scale(doc["action_scale_rad"], len(doc["joint_names"])),
             kp_nm_per_rad=_floats(doc["kp_nm_per_rad"]),
             kd_nm_s_per_rad=_floats(doc["kd_nm_s_per_rad"]),
             torque_limit_nm=_floats(doc["torque_limit_nm"]),
@@ -265,9 +268,23 @@ def manifest_from_dict(doc: Mapping[str, Any]) -> PolicyManifest:
     return m
 
 
+def _action_scale(value: Any, num_joints: int) -> tuple[float, ...]:
+    """Format 2's per-joint list, or format 1's one number for every joint."""
+    if isinstance(value, int | float):
+        return (float(value),) * num_joints
+    return _floats(value)
+
+
 def _check(m: PolicyManifest, doc: Mapping[str, Any]) -> None:
     j = m.num_joints
-    for name in ("default_joint_pos_rad", "kp_nm_per_rad", "kd_nm_s_per_rad", "torque_limit_nm"):
+    per_joint = (
+        "default_joint_pos_rad",
+        "action_scale_rad",
+        "kp_nm_per_rad",
+        "kd_nm_s_per_rad",
+        "torque_limit_nm",
+    )
+    for name in per_joint:
         if len(getattr(m, name)) != j:
             raise ManifestError(
                 f"policy.json {name} has {len(getattr(m, name))} entries, joint_names has {j}"

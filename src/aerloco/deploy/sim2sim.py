@@ -371,7 +371,7 @@ def rollout_speed(
 ) -> tuple[SpeedRollout, SpeedTrace]:
     """`steps` control steps at command [command_vx, 0, 0]; `act` maps obs [D] float32 to action [J]."""
     m = sim.mj_model
-    default = np.asarray(manifest.default_joint_pos_rad)
+    default, scale = np.asarray(manifest.default_joint_pos_rad), np.asarray(manifest.action_scale_rad)
     kp, kd = np.asarray(manifest.kp_nm_per_rad), np.asarray(manifest.kd_nm_s_per_rad)
     limit = np.asarray(manifest.torque_limit_nm)
     command = np.array([command_vx, 0.0, 0.0])
@@ -392,7 +392,7 @@ def rollout_speed(
         obs = stack_history(obs, frame, t == 0)  # the env's rule: a start fills every frame
         action = np.asarray(act(obs), np.float64).reshape(j)
         action = np.where(np.isfinite(action), action, 0.0)  # as the env does
-        q_target = default + manifest.action_scale_rad * action
+        q_target = default + scale * action
         substep_power = 0.0
         if lag_s == 0:
             servo_target = q_target

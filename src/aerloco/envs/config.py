@@ -84,6 +84,8 @@ class EnvConfig:
     num_envs: int = 4096
     episode_length_s: float = 20.0
     decimation: int = 4  # physics steps per control step
+    # Multiplies the hip (abduction) joints' action scale; the tasks set the robot's value (Go1: 0.5).
+    hip_action_scale_factor: float = 1.0
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     commands: CommandConfig = field(default_factory=CommandConfig)
     curriculum: CurriculumConfig = field(default_factory=CurriculumConfig)
@@ -98,6 +100,8 @@ class EnvConfig:
             raise ValueError(f"num_envs must be >= 1, got {self.num_envs}")
         if self.decimation < 1:
             raise ValueError(f"decimation must be >= 1, got {self.decimation}")
+        if not self.hip_action_scale_factor > 0:
+            raise ValueError(f"hip_action_scale_factor must be > 0, got {self.hip_action_scale_factor}")
         if self.episode_length_s <= 0:
             raise ValueError(f"episode_length_s must be > 0, got {self.episode_length_s}")
         c, k = self.commands, self.curriculum

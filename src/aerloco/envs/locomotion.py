@@ -74,6 +74,7 @@ class LocomotionEnv:
         self.episode_length = cfg.episode_length_steps
         self.dt = cfg.control_dt_s
         self._default_q = jnp.asarray(robot.default_joint_pos_rad, jnp.float32)
+        self._action_scale = jnp.asarray(robot.action_scale_rad(cfg.hip_action_scale_factor), jnp.float32)
         self._qpos_adr, self._qvel_adr = jnp.asarray(robot.qpos_adr), jnp.asarray(robot.qvel_adr)
         self._foot_body = m.geom_bodyid[robot.foot_geom_ids]
         r, dof = cfg.randomization, robot.qvel_adr[0]
@@ -231,11 +232,10 @@ class LocomotionEnv:
         return data, power.mean()
 
     def _step_one(self, data, memory: Memory, obs, action, ranges, reward_params: RewardParams):
-        rb = self.robot
         action = jnp.where(jnp.isfinite(action), action, 0.0)
         m = self._model_for(memory)
         data = self._maybe_push(data, memory)
-        data, power = self._physics(m, data, self._default_q + rb.spec.action_scale_rad * action)
+        data, power = self._physics(m, data, self._default_q + self._action_scale * action)
         finite = _physics_ok(data)
         contact, first_contact, air_time, air_now = self._feet(data, memory)
         base_contact, undesired = self._body_contacts(data)
@@ -336,7 +336,7 @@ class LocomotionEnv:
             step_count=memory.step_count,
             energy_power_prev_w=memory.energy_power_w,
             dt_s=self.dt,
-            action_scale_rad=rb.spec.action_scale_rad,
+            action_scale_rad=self._action_scale,
         )
 
     def _advance_memory(

@@ -47,7 +47,7 @@ class RewardInputs(NamedTuple):
     step_count: Array  # [] control steps since reset (0 on the first step)
     energy_power_prev_w: Array  # [] W, `energy_power` of the step before; < 0 before an episode's first
     dt_s: float  # control period
-    action_scale_rad: float
+    action_scale_rad: Array  # [J] rad of joint target per unit action
 
 
 def track_lin_vel_xy_exp(x: RewardInputs, std: float = 0.5) -> Array:

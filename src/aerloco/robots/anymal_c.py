@@ -19,6 +19,7 @@ ANYMAL_C = RobotSpec(
     kp_nm_per_rad=80.0,
     kd_nm_s_per_rad=2.0,
     action_scale_rad=0.5,
+    hip_joints=r".._HAA",
     undesired_contact_bodies=(r"_HIP$", r"_THIGH$", r"_SHANK$"),
     # Its stiff foot contacts (Menagerie's solimp dmax 1) on unarmatured shanks do not converge in 4: under
     # N(0, 1) actions 1.1 % of env steps went non-finite at 4, 0.05 % at 8 (benchmarks/NOTES.md #22).

@@ -58,6 +58,10 @@ class RobotSpec:
     kp_nm_per_rad: float
     kd_nm_s_per_rad: float
     action_scale_rad: float  # joint target = default + scale * action
+    # The abduction joints, and the factor on their action scale that the robot's tasks train with
+    # (walk-these-ways' `hip_scale_reduction`: 0.5 for its Go1). Tasks copy it into the env config.
+    hip_joints: str = r".*_hip_joint"
+    hip_action_scale_factor: float = 1.0
     joint_damping_nm_s_per_rad: float = 0.0  # passive, on top of kd
     joint_frictionloss_nm: float = 0.0
     # Newton iterations the robot's tasks simulate with: enough for its foot contacts to converge.
@@ -89,6 +93,11 @@ class RobotModel:
     undesired_geom_group: np.ndarray  # body index of each undesired geom, to count bodies not geoms
     num_undesired_bodies: int
     floor_geom_id: int
+    hip_joint_mask: np.ndarray  # [J] bool, the joints `spec.hip_joints` names
+
+    def action_scale_rad(self, hip_factor: float) -> np.ndarray:
+        """[J] joint target per unit action: the spec's scale, times `hip_factor` on the hip joints."""
+        return self.spec.action_scale_rad * np.where(self.hip_joint_mask, hip_factor, 1.0)
 
     @property
     def total_mass_kg(self) -> float:
@@ -264,7 +273,15 @@ def _index(robot: RobotSpec, m: mujoco.MjModel, limits: dict[str, float], floor:
         undesired_geom_group=group,
         num_undesired_bodies=int(group.max() + 1) if len(group) else 0,
         floor_geom_id=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, floor),
+        hip_joint_mask=_hip_mask(robot, joint_names),
     )
+
+
+def _hip_mask(robot: RobotSpec, joint_names: tuple[str, ...]) -> np.ndarray:
+    mask = np.array([re.fullmatch(robot.hip_joints, n) is not None for n in joint_names])
+    if not mask.any():
+        raise RobotModelError(f"hip pattern {robot.hip_joints!r} matches no joint of {joint_names}")
+    return mask
 
 
 def _contact_geoms(robot: RobotSpec, m: mujoco.MjModel, base_id: int, name) -> tuple[np.ndarray, ...]:
