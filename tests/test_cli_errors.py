@@ -33,6 +33,10 @@ CASES = [
         "physics.actuator_lag_s must be >= 0 s, got -0.02",
     ),
     (
+        ["train", "--set", "env.physics.joint_armature_kg_m2=-0.01"],
+        "physics.joint_armature_kg_m2 must be >= 0, got -0.01",
+    ),
+    (
         ["train", "--task", "go1-aer", "--set", "env.hip_action_scale_factor=0"],
         "hip_action_scale_factor must be > 0, got 0.0",
     ),

@@ -126,6 +126,11 @@ def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
     cfg = dataclasses.replace(policy.cfg, env=env)
     manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
     assert manifest.training_physics["actuator_lag_s"] == 0.02
+    assert "joint_armature_kg_m2" not in manifest.training_physics  # the model's, not replaced
+    env = dataclasses.replace(policy.cfg.env, physics=PhysicsConfig(joint_armature_kg_m2=0.0))
+    cfg = dataclasses.replace(policy.cfg, env=env)
+    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
+    assert manifest.training_physics["joint_armature_kg_m2"] == 0.0
 
 
 def test_manifest_gives_the_hip_scale_per_joint_and_reads_format_1(exported, go2_model, tmp_path):

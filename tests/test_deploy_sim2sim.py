@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 from types import SimpleNamespace
 
@@ -116,7 +117,11 @@ def test_full_model_and_timing(manifest, go2_model):
     assert (trained.dof_damping[sim.qvel_adr] == 0.0).all() and (
         trained.dof_frictionloss[sim.qvel_adr] == 0.0
     ).all()
-    assert (trained.dof_armature == m.dof_armature).all()  # training keeps the armature too
+    assert (trained.dof_armature == m.dof_armature).all()  # training kept the model's armature
+    physics = dict(manifest.training_physics) | {"joint_armature_kg_m2": 0.0}
+    zero = build_sim_model(dataclasses.replace(manifest, training_physics=physics), training_joints=True)
+    assert (zero.mj_model.dof_armature[sim.qvel_adr] == 0.0).all()
+    assert (m.dof_armature[sim.qvel_adr] == 0.01).all()  # Menagerie's go2.xml default class
 
 
 def test_run_sim2sim_writes_results(export_dir, tmp_path):

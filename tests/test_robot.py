@@ -87,6 +87,11 @@ def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
     m = build_model(GO2, physics).mj_model
     np.testing.assert_allclose(m.dof_damping[actuated], 2.0)
     np.testing.assert_allclose(m.dof_frictionloss[actuated], 0.2)
+    # Armature: Menagerie's 0.01 kg m^2 unless the physics config replaces it (legged_gym's assets: 0).
+    np.testing.assert_array_equal(go2_model.mj_model.dof_armature[actuated], 0.01)
+    bare = build_model(GO2, PhysicsConfig(joint_armature_kg_m2=0.0)).mj_model
+    np.testing.assert_array_equal(bare.dof_armature[actuated], 0.0)
+    assert (bare.dof_armature[:6] == go2_model.mj_model.dof_armature[:6]).all()  # the free joint's
 
 
 def test_actuator_lag_filters_each_pd_target():

@@ -13,7 +13,8 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     observation_notes, onnx: {file, input, output, opset, normalization},
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
-                               training drew them per env, and actuator_lag_s where its servos lagged)
+                               training drew them per env, actuator_lag_s where its servos lagged,
+                               joint_armature_kg_m2 where it replaced the model's)
 
 Format 2 gives `action_scale_rad` per joint (the Go1's hips move half as far per unit action); format 1
 files, whose one number serves every joint, still load.
@@ -176,7 +177,12 @@ def manifest_from_training(
             "actuators": "PD position servos (MuJoCo) with the kp, kd and torque limits above",
         }
         | _randomised_joints(cfg.env.randomization)
-        | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {}),
+        | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {})
+        | (
+            {"joint_armature_kg_m2": phys.joint_armature_kg_m2}
+            if phys.joint_armature_kg_m2 is not None
+            else {}
+        ),
     )
 
 

@@ -205,9 +205,9 @@ def build_sim_model(
         manifest: the exported policy's manifest (robot, joints, timing).
         physics_dt_s: physics timestep; None keeps policy.json's (and its decimation). Otherwise the
             decimation becomes control_dt_s / physics_dt_s, which must be a whole number.
-        training_joints: give the actuated joints training's passive damping and frictionloss (from
-            policy.json's training_physics) instead of the model's, to tell their share of a gap from
-            that of contacts and solver.
+        training_joints: give the actuated joints training's passive damping and frictionloss, and its
+            armature where training replaced the model's (from policy.json's training_physics), to
+            tell their share of a gap from that of contacts and solver.
     """
     from aerloco.robots import ROBOTS
     from aerloco.robots.spec import load_spec
@@ -223,6 +223,8 @@ def build_sim_model(
         trained = manifest.training_physics
         m.dof_damping[sim.qvel_adr] = trained.get("joint_damping_nm_s_per_rad", 0.0)
         m.dof_frictionloss[sim.qvel_adr] = trained.get("joint_frictionloss_nm", 0.0)
+        if "joint_armature_kg_m2" in trained:
+            m.dof_armature[sim.qvel_adr] = trained["joint_armature_kg_m2"]
     return sim
 
 

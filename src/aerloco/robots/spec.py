@@ -33,6 +33,9 @@ class PhysicsConfig:
     # Passive joint terms; None keeps the robot spec's (0 for the Go2, whose Menagerie model has 2 and 0.2).
     joint_damping_nm_s_per_rad: float | None = None
     joint_frictionloss_nm: float | None = None
+    # Reflected rotor inertia of each actuated joint, kg m^2; None keeps the model's (Menagerie's Go2 and
+    # Go1: 0.01). legged_gym and walk-these-ways, the official code's base, give their assets 0.
+    joint_armature_kg_m2: float | None = None
     # Time constant (s) of a first-order lag between each PD target and the servo, MuJoCo's filterexact
     # actuator dynamics; 0 is the ideal PD. A real motor does not follow its target at once (the official
     # AER code drives its Go1 through an actuator network fitted to such responses).
@@ -41,6 +44,8 @@ class PhysicsConfig:
     def __post_init__(self) -> None:
         if not self.actuator_lag_s >= 0:
             raise ValueError(f"physics.actuator_lag_s must be >= 0 s, got {self.actuator_lag_s}")
+        if self.joint_armature_kg_m2 is not None and not self.joint_armature_kg_m2 >= 0:
+            raise ValueError(f"physics.joint_armature_kg_m2 must be >= 0, got {self.joint_armature_kg_m2}")
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -130,7 +135,7 @@ def build_model(
     spec = load_spec(robot)
     _name_feet(spec, robot)
     _set_options(spec, physics)
-    _set_joints(spec, *passive_joint_terms(robot, physics))
+    _set_joints(spec, *passive_joint_terms(robot, physics), physics.joint_armature_kg_m2)
     limits = _to_position_servos(spec, robot, physics.actuator_lag_s)
     if not keep_visuals:
         _drop_visual_assets(spec)
@@ -166,12 +171,16 @@ def passive_joint_terms(robot: RobotSpec, physics: PhysicsConfig) -> tuple[float
     )
 
 
-def _set_joints(spec: mujoco.MjSpec, damping_nm_s_per_rad: float, frictionloss_nm: float) -> None:
+def _set_joints(
+    spec: mujoco.MjSpec, damping_nm_s_per_rad: float, frictionloss_nm: float, armature_kg_m2: float | None
+) -> None:
     for joint in spec.joints:
         if joint.type == mujoco.mjtJoint.mjJNT_FREE:
             continue
         joint.damping = [damping_nm_s_per_rad, 0.0, 0.0]  # linear coefficient only
         joint.frictionloss = frictionloss_nm
+        if armature_kg_m2 is not None:
+            joint.armature = armature_kg_m2
 
 
 def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec, lag_s: float) -> dict[str, float]:
