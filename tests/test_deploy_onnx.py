@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import numpy as np
@@ -35,6 +36,14 @@ def _random_obs(policy, n: int, seed: int) -> np.ndarray:
     return (mean + (std + 0.1) * rng.standard_normal((n, 48)) * rng.choice([1.0, 5.0], (n, 1))).astype(
         np.float32
     )
+
+
+def _manifest_with_env(policy, robot, **env_fields):
+    """The manifest of `policy` had it trained with these EnvConfig fields replaced."""
+    from aerloco.deploy.manifest import manifest_from_training
+
+    cfg = dataclasses.replace(policy.cfg, env=dataclasses.replace(policy.cfg.env, **env_fields))
+    return manifest_from_training(dataclasses.replace(policy, cfg=cfg), robot, "x", 17)
 
 
 def test_onnx_matches_jax_policy(exported):
@@ -100,49 +109,29 @@ def test_manifest_fields(exported, go2_model):
 
 
 def test_manifest_names_randomised_joint_ranges(exported, go2_model):
-    import dataclasses
-
-    from aerloco.deploy.manifest import manifest_from_training
     from aerloco.envs.config import RandomizationConfig
 
-    policy = exported[0]
     rand = RandomizationConfig(joint_damping_nm_s_per_rad=(0, 2), joint_frictionloss_nm=(0, 0.2))
-    cfg = dataclasses.replace(policy.cfg, env=dataclasses.replace(policy.cfg.env, randomization=rand))
-    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
-    physics = manifest.training_physics
+    physics = _manifest_with_env(exported[0], go2_model, randomization=rand).training_physics
     assert physics["joint_damping_range_nm_s_per_rad"] == [0.0, 2.0]
     assert physics["joint_frictionloss_range_nm"] == [0.0, 0.2]
     assert physics["joint_damping_nm_s_per_rad"] == 0.0  # the constant --training-joints applies
 
 
 def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
-    import dataclasses
-
-    from aerloco.deploy.manifest import manifest_from_training
     from aerloco.robots.spec import PhysicsConfig
 
-    policy = exported[0]
-    env = dataclasses.replace(policy.cfg.env, physics=PhysicsConfig(actuator_lag_s=0.02))
-    cfg = dataclasses.replace(policy.cfg, env=env)
-    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
-    assert manifest.training_physics["actuator_lag_s"] == 0.02
-    assert "joint_armature_kg_m2" not in manifest.training_physics  # the model's, not replaced
-    env = dataclasses.replace(policy.cfg.env, physics=PhysicsConfig(joint_armature_kg_m2=0.0))
-    cfg = dataclasses.replace(policy.cfg, env=env)
-    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
-    assert manifest.training_physics["joint_armature_kg_m2"] == 0.0
+    lagged = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(actuator_lag_s=0.02))
+    assert lagged.training_physics["actuator_lag_s"] == 0.02
+    assert "joint_armature_kg_m2" not in lagged.training_physics  # the model's, not replaced
+    bare = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(joint_armature_kg_m2=0.0))
+    assert bare.training_physics["joint_armature_kg_m2"] == 0.0
 
 
 def test_manifest_gives_the_hip_scale_per_joint_and_reads_format_1(exported, go2_model, tmp_path):
-    import dataclasses
+    from aerloco.deploy.manifest import load_manifest, manifest_to_dict
 
-    from aerloco.deploy.manifest import load_manifest, manifest_from_training, manifest_to_dict
-
-    policy = exported[0]
-    cfg = dataclasses.replace(
-        policy.cfg, env=dataclasses.replace(policy.cfg.env, hip_action_scale_factor=0.5)
-    )
-    manifest = manifest_from_training(dataclasses.replace(policy, cfg=cfg), go2_model, "x", 17)
+    manifest = _manifest_with_env(exported[0], go2_model, hip_action_scale_factor=0.5)
     assert manifest.action_scale_rad == (0.125, 0.25, 0.25) * 4  # FL hip, thigh, calf, FR hip, ...
     # A format 1 file (the shipped policies') gives one number for every joint.
     doc = manifest_to_dict(manifest) | {"format_version": 1, "action_scale_rad": 0.25}
