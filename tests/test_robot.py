@@ -94,6 +94,21 @@ def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
     assert (bare.dof_armature[:6] == go2_model.mj_model.dof_armature[:6]).all()  # the free joint's
 
 
+def test_physics_config_replaces_the_pd_gains(go2_model):
+    from aerloco.robots.spec import PhysicsConfig
+
+    m = build_model(GO2, PhysicsConfig(kp_nm_per_rad=40.0, kd_nm_s_per_rad=1.0)).mj_model
+    np.testing.assert_allclose(m.actuator_gainprm[:, 0], 40.0)
+    np.testing.assert_allclose(m.actuator_biasprm[:, :3], np.tile([0.0, -40.0, -1.0], (12, 1)))
+    np.testing.assert_allclose(m.actuator_forcerange, go2_model.mj_model.actuator_forcerange)  # limits kept
+    only_kd = build_model(GO2, PhysicsConfig(kd_nm_s_per_rad=0.0)).mj_model
+    np.testing.assert_allclose(only_kd.actuator_biasprm[:, :3], np.tile([0.0, -25.0, 0.0], (12, 1)))
+    with pytest.raises(ValueError, match="physics.kp_nm_per_rad must be > 0, got 0.0"):
+        PhysicsConfig(kp_nm_per_rad=0.0)
+    with pytest.raises(ValueError, match="physics.kd_nm_s_per_rad must be >= 0, got -1.0"):
+        PhysicsConfig(kd_nm_s_per_rad=-1.0)
+
+
 def test_actuator_lag_filters_each_pd_target():
     from aerloco.deploy.sim2sim import lagged_target
     from aerloco.robots.spec import PhysicsConfig

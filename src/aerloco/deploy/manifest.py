@@ -130,7 +130,7 @@ def manifest_from_training(
 ) -> PolicyManifest:
     """The manifest of `policy` trained on `robot` (the compiled training model of its config)."""
     from aerloco.envs.observations import policy_layout
-    from aerloco.robots.spec import passive_joint_terms
+    from aerloco.robots.spec import passive_joint_terms, pd_gains
 
     cfg, spec = policy.cfg, robot.spec
     j = robot.num_joints
@@ -140,6 +140,7 @@ def manifest_from_training(
         raise ManifestError(f"observation terms {unknown} have no unit in aerloco.deploy.manifest")
     phys = cfg.env.physics
     damping, frictionloss = passive_joint_terms(spec, phys)
+    kp, kd = pd_gains(spec, phys)
     return PolicyManifest(
         robot=spec.name,
         menagerie_model=spec.menagerie_name,
@@ -153,8 +154,8 @@ def manifest_from_training(
         default_joint_pos_rad=_floats(robot.default_joint_pos_rad),
         action_scale_rad=_floats(robot.action_scale_rad(cfg.env.hip_action_scale_factor)),
         # The env's PD servos share one gain pair; per-joint lists let a deployment tune joints separately.
-        kp_nm_per_rad=(float(spec.kp_nm_per_rad),) * j,
-        kd_nm_s_per_rad=(float(spec.kd_nm_s_per_rad),) * j,
+        kp_nm_per_rad=(float(kp),) * j,
+        kd_nm_s_per_rad=(float(kd),) * j,
         torque_limit_nm=_floats(robot.torque_limit_nm),
         control_dt_s=float(cfg.env.control_dt_s),
         physics_dt_s=float(phys.timestep_s),

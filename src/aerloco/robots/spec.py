@@ -40,8 +40,16 @@ class PhysicsConfig:
     # actuator dynamics; 0 is the ideal PD. A real motor does not follow its target at once (the official
     # AER code drives its Go1 through an actuator network fitted to such responses).
     actuator_lag_s: float = 0.0
+    # PD gains of every servo; None keeps the robot spec's (Go2: 25 and 0.5). Motor-strength
+    # randomisation scales whichever applies.
+    kp_nm_per_rad: float | None = None
+    kd_nm_s_per_rad: float | None = None
 
     def __post_init__(self) -> None:
+        if self.kp_nm_per_rad is not None and not self.kp_nm_per_rad > 0:
+            raise ValueError(f"physics.kp_nm_per_rad must be > 0, got {self.kp_nm_per_rad}")
+        if self.kd_nm_s_per_rad is not None and not self.kd_nm_s_per_rad >= 0:
+            raise ValueError(f"physics.kd_nm_s_per_rad must be >= 0, got {self.kd_nm_s_per_rad}")
         if not self.actuator_lag_s >= 0:
             raise ValueError(f"physics.actuator_lag_s must be >= 0 s, got {self.actuator_lag_s}")
         if self.joint_armature_kg_m2 is not None and not self.joint_armature_kg_m2 >= 0:
@@ -136,7 +144,7 @@ def build_model(
     _name_feet(spec, robot)
     _set_options(spec, physics)
     _set_joints(spec, *passive_joint_terms(robot, physics), physics.joint_armature_kg_m2)
-    limits = _to_position_servos(spec, robot, physics.actuator_lag_s)
+    limits = _to_position_servos(spec, *pd_gains(robot, physics), physics.actuator_lag_s)
     if not keep_visuals:
         _drop_visual_assets(spec)
     floor = _feet_only_collisions(spec, robot, physics)
@@ -171,6 +179,12 @@ def passive_joint_terms(robot: RobotSpec, physics: PhysicsConfig) -> tuple[float
     )
 
 
+def pd_gains(robot: RobotSpec, physics: PhysicsConfig) -> tuple[float, float]:
+    """(kp N m/rad, kd N m s/rad): the physics config's, else the robot's."""
+    kp, kd = physics.kp_nm_per_rad, physics.kd_nm_s_per_rad
+    return (robot.kp_nm_per_rad if kp is None else kp, robot.kd_nm_s_per_rad if kd is None else kd)
+
+
 def _set_joints(
     spec: mujoco.MjSpec, damping_nm_s_per_rad: float, frictionloss_nm: float, armature_kg_m2: float | None
 ) -> None:
@@ -183,7 +197,9 @@ def _set_joints(
             joint.armature = armature_kg_m2
 
 
-def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec, lag_s: float) -> dict[str, float]:
+def _to_position_servos(
+    spec: mujoco.MjSpec, kp_nm_per_rad: float, kd_nm_s_per_rad: float, lag_s: float
+) -> dict[str, float]:
     """Replaces the actuators by PD servos, their targets lagged by `lag_s` where > 0; returns each one's
     torque limit: its forcerange where the model gives one (position actuators, e.g. Go1), else the
     ctrlrange of its torque motor (Go2)."""
@@ -196,7 +212,7 @@ def _to_position_servos(spec: mujoco.MjSpec, robot: RobotSpec, lag_s: float) -> 
         limits[act.name] = limit
         # MuJoCo's convention for a lagged servo: filterexact dynamics, and the force reads the activation
         # of the start of the physics step (actearly off), so the target also waits one physics step.
-        act.set_to_position(kp=robot.kp_nm_per_rad, kv=robot.kd_nm_s_per_rad, timeconst=lag_s or -1)
+        act.set_to_position(kp=kp_nm_per_rad, kv=kd_nm_s_per_rad, timeconst=lag_s or -1)
         act.ctrllimited = mujoco.mjtLimited.mjLIMITED_FALSE
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = np.array([-limit, limit])
