@@ -87,6 +87,8 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
     meta = json.loads((out / "results.json").read_text())["meta"]
     assert meta["overrides"] == ["env.physics.line_search_iterations=3"]
+    assert meta["physics"]["line_search_iterations"] == 3 and meta["physics"]["solver_iterations"] == 4
+    assert meta["physics"]["kp_nm_per_rad"] is None  # the robot's gains, not replaced
     assert meta["reward_of"] == "go2-aer:seed"  # the test policy's own task
     bad = tmp_path / "bad"
     assert main([*argv, "--out", str(bad), "--set", "env.physics.iterations=3"]) == 2  # unknown key

@@ -149,6 +149,8 @@ def evaluate_policy(
         "warmup_s": warmup_s,
         "overrides": list(overrides),
         "reward_of": f"{scorer.task}:{scorer.preset}",
+        # The physics rolled: training's from config.yaml (gains, armature, lag) with the overrides applied.
+        "physics": dataclasses.asdict(rolled.env.physics),
     }
     return Evaluation(name, results, meta, rollouts, policy.cfg)
 
