@@ -10,7 +10,7 @@ from aerloco.rewards.presets import aer_paper, aer_seed, velocity
 
 
 def inputs(**overrides) -> RewardInputs:
-    j = 2  # two joints keep the hand arithmetic short
+    j = 2  # two joints keep the hand arithmetic short; the last two feet swing still and add nothing
     base = dict(
         base_lin_vel_b=np.array([1.0, 0.2, 0.1]),
         base_ang_vel_b=np.array([0.3, -0.4, 0.5]),
@@ -24,10 +24,10 @@ def inputs(**overrides) -> RewardInputs:
         action=np.array([0.2, -0.4]),
         last_action=np.array([0.1, 0.0]),
         last_last_action=np.array([0.0, 0.1]),
-        foot_contact=np.array([1.0, 0.0]),
-        foot_first_contact=np.array([1.0, 0.0]),
-        foot_air_time_s=np.array([0.7, 0.3]),
-        foot_vel_xy=np.array([[0.3, 0.4], [2.0, 0.0]]),
+        foot_contact=np.array([1.0, 0.0, 0.0, 0.0]),
+        foot_first_contact=np.array([1.0, 0.0, 0.0, 0.0]),
+        foot_air_time_s=np.array([0.7, 0.3, 0.0, 0.0]),
+        foot_vel_xy=np.array([[0.3, 0.4], [2.0, 0.0], [0.0, 0.0], [0.0, 0.0]]),
         undesired_contacts=np.array(2.0),
         step_count=np.array(5),
         energy_power_prev_w=np.array(0.0),
@@ -62,7 +62,10 @@ CASES = {
     "dof_pos_limits_l1": 0.2,
     "undesired_contacts_count": 2.0,
     "feet_air_time_sum": 0.7 - 0.5,  # only foot 0 touched down; |v_cmd| = 1.5 > 0.1
-    "stance_feet_ge3_indicator": 0.0,  # one foot of two in stance
+    "stance_feet_ge3_indicator": 0.0,  # one foot of four in stance
+    # Only FL in stance: each pairing has one pair that differs (FL-RR, FL-RL, FL-FR) and one that
+    # agrees, so all three means are (1 + 0) / 2.
+    "four_beat_asynchrony": 0.5,
 }
 
 
@@ -90,6 +93,25 @@ def test_term_is_the_same_on_jax_arrays_and_in_batches(name):
 )
 def test_three_foot_support_counts_stance_feet(contact, expected):
     assert TERMS["stance_feet_ge3_indicator"](inputs(foot_contact=np.array(contact, float))) == expected
+
+
+# Contacts of FL, FR, RL, RR. Mismatch of the diagonal (FL-RR, FR-RL), lateral (FL-RL, FR-RR) and
+# front/rear (FL-FR, RL-RR) pairs, each the mean of its two pairs; the term is the smallest of the three.
+@pytest.mark.parametrize(
+    "contact, expected",
+    [
+        ([1, 0, 0, 1], 0.0),  # trot: diagonals in phase (0), lateral 1, front/rear 1
+        ([1, 0, 1, 0], 0.0),  # pace: lateral pairs in phase
+        ([1, 1, 0, 0], 0.0),  # bound: front pair and rear pair in phase
+        ([1, 1, 1, 1], 0.0),  # stand
+        ([0, 1, 1, 1], 0.5),  # walk, FL swinging: one pair of each pairing differs
+        ([1, 0, 1, 1], 0.5),
+        ([0, 1, 1, 0], 0.0),  # FL and RR up: the diagonal pairing agrees (a trot's support)
+        ([0, 1, 0, 1], 0.0),  # FL and RL up: the lateral pairing agrees (a pace's support)
+    ],
+)
+def test_four_beat_asynchrony_is_zero_for_two_beat_supports(contact, expected):
+    assert TERMS["four_beat_asynchrony"](inputs(foot_contact=np.array(contact, float))) == expected
 
 
 def test_smoothness_terms_weigh_each_joint_by_its_action_scale():
