@@ -76,9 +76,10 @@ def short_eval(policy_dir) -> list[str]:
     ]
 
 
-def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path):
+def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path, capsys):
     argv = short_eval(policy_dir)
-    assert main([*argv, "--out", str(tmp_path / "e"), "--check-tracking", "0.15"]) == 1
+    assert main([*argv, "--out", str(tmp_path / "e"), "--check-tracking", "0.15", "--no-progress"]) == 1
+    assert "evaluating" not in capsys.readouterr().err  # the bar's label; the table still prints
 
 
 def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):

@@ -183,7 +183,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
-    for folder in track(folders, description="evaluating", console=console):
+    bar = not getattr(args, "no_progress", False)  # demo reuses this command without the option
+    for folder in track(folders, description="evaluating", console=console, disable=not bar):
         name, results, meta, rollouts, cfg = evaluate_policy(
             folder, speeds, args.num_envs, args.duration, args.warmup, overrides, reward_of
         )
@@ -385,4 +386,5 @@ def add_commands(sub) -> None:
         metavar="TASK[:PRESET]",
         help="score the rollouts with this task's reward (results' reward_per_s), e.g. go2-aer:paper",
     )
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (tables and files only)")
     p.set_defaults(func=cmd_eval)
