@@ -183,8 +183,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
-    bar = not getattr(args, "no_progress", False)  # demo reuses this command without the option
-    for folder in track(folders, description="evaluating", console=console, disable=not bar):
+    quiet = getattr(args, "no_progress", False)  # demo reuses this command without the option
+    for folder in track(folders, description="evaluating", console=console, disable=quiet):
         name, results, meta, rollouts, cfg = evaluate_policy(
             folder, speeds, args.num_envs, args.duration, args.warmup, overrides, reward_of
         )
