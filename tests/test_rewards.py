@@ -110,7 +110,7 @@ def test_three_foot_support_counts_stance_feet(contact, expected):
         ([0, 1, 0, 1], 0.0),  # FL and RL up: the lateral pairing agrees (a pace's support)
     ],
 )
-def test_four_beat_asynchrony_is_zero_for_two_beat_supports(contact, expected):
+def test_four_beat_asynchrony_is_zero_for_two_beat_supports_and_half_for_one_foot_up(contact, expected):
     assert TERMS["four_beat_asynchrony"](inputs(foot_contact=np.array(contact, float))) == expected
 
 

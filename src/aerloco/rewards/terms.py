@@ -250,18 +250,18 @@ def stance_feet_ge3_indicator(x: RewardInputs) -> Array:
     return (x.foot_contact.sum(axis=-1) >= 3) * 1.0
 
 
+# Foot indices in every robot's `foot_geoms` order (FL, FR, RL, RR): diagonal, lateral, front/rear pairs.
+_FOOT_PAIRINGS = (((0, 3), (1, 2)), ((0, 2), (1, 3)), ((0, 1), (2, 3)))
+
+
 def four_beat_asynchrony(x: RewardInputs) -> Array:
     """min over the diagonal, lateral and front/rear pairings of the mean contact mismatch within the
     pairs (feet FL, FR, RL, RR). Every two-beat gait (trot, pace, bound, pronk) and standing score 0; an
     even four-beat gait scores 2 * min(0.25, 1 - duty), i.e. 0.5 for any duty up to 0.75, so unlike
     `stance_feet_ge3_indicator` it asks for four beats without forcing a high duty. A probe, in no preset."""
-    xp = _xp(x.foot_contact)
-    c = x.foot_contact
-
-    def mismatch(a: int, b: int, d: int, e: int) -> Array:
-        return (xp.abs(c[..., a] - c[..., b]) + xp.abs(c[..., d] - c[..., e])) / 2.0
-
-    return xp.minimum(xp.minimum(mismatch(0, 3, 1, 2), mismatch(0, 2, 1, 3)), mismatch(0, 1, 2, 3))
+    xp, c = _xp(x.foot_contact), x.foot_contact
+    mismatch = [sum(xp.abs(c[..., a] - c[..., b]) for a, b in pairs) / 2.0 for pairs in _FOOT_PAIRINGS]
+    return xp.minimum(xp.minimum(mismatch[0], mismatch[1]), mismatch[2])
 
 
 TERMS: dict[str, Callable[..., Array]] = {
