@@ -126,6 +126,10 @@ def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
     assert "joint_armature_kg_m2" not in lagged.training_physics  # the model's, not replaced
     bare = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(joint_armature_kg_m2=0.0))
     assert bare.training_physics["joint_armature_kg_m2"] == 0.0
+    assert "foot_solimp" not in bare.training_physics and "foot_solref" not in bare.training_physics
+    hard = PhysicsConfig(foot_solimp=(0.9, 0.95, 0.001), foot_solref=(0.02, 1.0))
+    hard_physics = _manifest_with_env(exported[0], go2_model, physics=hard).training_physics
+    assert hard_physics["foot_solimp"] == [0.9, 0.95, 0.001] and hard_physics["foot_solref"] == [0.02, 1.0]
     # Gains the physics config replaced are the ones sim2sim and a deployment must apply.
     stiff = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(kp_nm_per_rad=40.0))
     assert stiff.kp_nm_per_rad == (40.0,) * 12 and stiff.kd_nm_s_per_rad == (0.5,) * 12

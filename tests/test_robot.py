@@ -109,6 +109,36 @@ def test_physics_config_replaces_the_pd_gains(go2_model):
         PhysicsConfig(kd_nm_s_per_rad=-1.0)
 
 
+def _standing_foot_drift_m(physics) -> tuple[float, float]:
+    """(FL foot's sideways drift between 1 and 5 s, its height at 5 s), standing on the PD targets."""
+    rm = build_model(GO2, physics)
+    m, d = rm.mj_model, mujoco.MjData(rm.mj_model)
+    d.qpos[2], d.qpos[3] = 0.33, 1.0
+    d.qpos[rm.qpos_adr] = d.ctrl[:] = rm.default_joint_pos_rad
+    mujoco.mj_step(m, d, 200)
+    y_1s = d.geom_xpos[rm.foot_geom_ids[0], 1]
+    mujoco.mj_step(m, d, 800)
+    return d.geom_xpos[rm.foot_geom_ids[0], 1] - y_1s, d.geom_xpos[rm.foot_geom_ids[0], 2]
+
+
+def test_foot_contact_impedance_can_replace_menagerie_soft_feet():
+    from aerloco.robots.spec import PhysicsConfig
+
+    stiff = PhysicsConfig(foot_solimp=(0.9, 0.95, 0.001), foot_solref=(0.02, 1.0))
+    model = build_model(GO2, stiff)
+    m, feet = model.mj_model, model.foot_geom_ids
+    np.testing.assert_allclose(m.geom_solimp[feet], np.tile([0.9, 0.95, 0.001, 0.5, 2.0], (4, 1)))
+    np.testing.assert_allclose(m.geom_solref[feet], np.tile([0.02, 1.0], (4, 1)))
+    # Menagerie's feet (solimp 0.015 1 0.022) let a standing Go2's loaded feet sink into the floor (the
+    # sphere's radius is 22 mm) and creep outwards; MuJoCo's default impedance holds them.
+    soft_drift, soft_z = _standing_foot_drift_m(PhysicsConfig())
+    stiff_drift, stiff_z = _standing_foot_drift_m(stiff)
+    assert soft_drift > 0.015 and soft_z < 0.018
+    assert abs(stiff_drift) < 0.002 and stiff_z > 0.021
+    with pytest.raises(ValueError, match=r"physics.foot_solimp must be \(dmin, dmax in \(0, 1\]"):
+        PhysicsConfig(foot_solimp=(0.0, 0.95, 0.001))
+
+
 def test_actuator_lag_filters_each_pd_target():
     from aerloco.deploy.sim2sim import lagged_target
     from aerloco.robots.spec import PhysicsConfig

@@ -14,7 +14,8 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
                                training drew them per env, actuator_lag_s where its servos lagged,
-                               joint_armature_kg_m2 where it replaced the model's)
+                               joint_armature_kg_m2, foot_solimp and foot_solref where it replaced
+                               the model's)
 
 Format 2 gives `action_scale_rad` per joint (the Go1's hips move half as far per unit action); format 1
 files, whose one number serves every joint, still load.
@@ -33,7 +34,7 @@ import numpy as np
 if TYPE_CHECKING:
     from aerloco.envs.config import RandomizationConfig
     from aerloco.policy import Policy
-    from aerloco.robots.spec import RobotModel
+    from aerloco.robots.spec import PhysicsConfig, RobotModel
 
 FORMAT_VERSION = 2
 ONNX_FILE = "policy.onnx"
@@ -179,12 +180,14 @@ def manifest_from_training(
         }
         | _randomised_joints(cfg.env.randomization)
         | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {})
-        | (
-            {"joint_armature_kg_m2": phys.joint_armature_kg_m2}
-            if phys.joint_armature_kg_m2 is not None
-            else {}
-        ),
+        | _replaced(phys, "joint_armature_kg_m2", "foot_solimp", "foot_solref"),
     )
+
+
+def _replaced(phys: PhysicsConfig, *names: str) -> dict[str, Any]:
+    """The physics options among `names` that training set in place of the model's (None: kept)."""
+    values = {n: getattr(phys, n) for n in names}
+    return {n: list(v) if isinstance(v, tuple) else v for n, v in values.items() if v is not None}
 
 
 def _randomised_joints(r: RandomizationConfig) -> dict[str, list[float]]:

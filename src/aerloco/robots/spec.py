@@ -44,6 +44,11 @@ class PhysicsConfig:
     # randomisation scales whichever applies.
     kp_nm_per_rad: float | None = None
     kd_nm_s_per_rad: float | None = None
+    # Foot-floor contact impedance; None keeps the model's. Menagerie's Go2 feet (solimp 0.015 1 0.022) are
+    # soft at first touch: a loaded foot sinks ~5 mm and creeps outwards (~8 mm/s standing), where the
+    # official code's rigid PhysX contact holds. MuJoCo's defaults are (0.9, 0.95, 0.001) and (0.02, 1).
+    foot_solimp: tuple[float, float, float] | None = None  # (dmin, dmax, width m)
+    foot_solref: tuple[float, float] | None = None  # (time constant s, damping ratio)
 
     def __post_init__(self) -> None:
         if self.kp_nm_per_rad is not None and not self.kp_nm_per_rad > 0:
@@ -54,6 +59,16 @@ class PhysicsConfig:
             raise ValueError(f"physics.actuator_lag_s must be >= 0 s, got {self.actuator_lag_s}")
         if self.joint_armature_kg_m2 is not None and not self.joint_armature_kg_m2 >= 0:
             raise ValueError(f"physics.joint_armature_kg_m2 must be >= 0, got {self.joint_armature_kg_m2}")
+        if self.foot_solimp is not None and not (
+            0 < min(self.foot_solimp[:2]) and max(self.foot_solimp[:2]) <= 1 and self.foot_solimp[2] > 0
+        ):
+            raise ValueError(
+                f"physics.foot_solimp must be (dmin, dmax in (0, 1], width > 0 m), got {self.foot_solimp}"
+            )
+        if self.foot_solref is not None and not min(self.foot_solref) > 0:
+            raise ValueError(
+                f"physics.foot_solref must be (time constant > 0 s, ratio > 0), got {self.foot_solref}"
+            )
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -245,6 +260,10 @@ def _feet_only_collisions(spec: mujoco.MjSpec, robot: RobotSpec, physics: Physic
         elif geom.name in robot.foot_geoms:
             geom.contype, geom.conaffinity = 1, 0
             geom.condim = physics.foot_condim
+            if physics.foot_solimp is not None:  # the feet have priority: their impedance is the contact's
+                geom.solimp = [*physics.foot_solimp, *geom.solimp[3:]]
+            if physics.foot_solref is not None:
+                geom.solref = list(physics.foot_solref)
         else:
             geom.contype, geom.conaffinity = 0, 0
     if floor is None:
