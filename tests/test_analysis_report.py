@@ -151,6 +151,26 @@ def test_joint_percentiles_keep_the_steady_gait_of_standing_envs() -> None:
     assert r.torque_sq_sum_nm2 == pytest.approx(40.0 + (4e6 - 4.0) / 160)
 
 
+def test_swing_power_share_follows_each_joints_own_foot() -> None:
+    # Go1's order: its joints start with FR, its feet with FL. Every joint spends 1 W while its own foot
+    # is up and 3 W while it stands; TROT keeps each foot up 8 of 20 frames (10 whole periods here), so
+    # the swing share is 0.4 * 1 / (0.4 * 1 + 0.6 * 3) = 2 / 11. Reading the feet in joint order (FL's
+    # joints against FR's contacts, half a period apart) would give another share.
+    contacts = pattern(*TROT)
+    joint_leg = np.array([1, 1, 1, 0, 0, 0, 3, 3, 3, 2, 2, 2])
+    power = np.where(contacts[:, joint_leg], 3.0, 1.0)  # [T, 12]
+    qd = np.where(np.arange(12) % 2 == 0, 1.0, -1.0) * np.ones_like(power)
+    kwargs = dict(fell=False, dt=DT_S, joint_vel=qd, joint_torque=power * np.sign(qd))
+    vel = np.full(T_FRAMES, 1.0)
+    r = speed_result_from_rollout(contacts, vel, vel, MASS_KG, 1.0, **kwargs, joint_leg=joint_leg)
+    assert r.swing_power_share == pytest.approx(2.0 / 11.0, abs=1e-12)
+    in_joint_order = speed_result_from_rollout(
+        contacts, vel, vel, MASS_KG, 1.0, **kwargs, joint_leg=np.arange(12) // 3
+    )
+    assert in_joint_order.swing_power_share != pytest.approx(2.0 / 11.0)
+    assert math.isnan(speed_result_from_rollout(contacts, vel, vel, MASS_KG, 1.0, **kwargs).swing_power_share)
+
+
 def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
     meta = {"checkpoint": "runs/aer/ckpt_100", "seed": np.int64(3), "lambda": np.float32(0.5)}
     path = save_results(tmp_path / "sub" / "results.json", "aer", study["aer"], meta)
@@ -173,8 +193,9 @@ def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResu
     # Results written before the joint statistics read back with none.
     old = {k: v for k, v in doc["speeds"][2].items() if not k.startswith("joint_")}
     assert SpeedResult.from_dict(old).joint_torque_p99_nm == ()
-    del old["torque_sq_sum_nm2"]
+    del old["torque_sq_sum_nm2"], old["swing_power_share"]
     assert math.isnan(SpeedResult.from_dict(old).torque_sq_sum_nm2)
+    assert math.isnan(SpeedResult.from_dict(old).swing_power_share)
 
 
 def test_load_results_rejects_other_json(tmp_path: Path) -> None:

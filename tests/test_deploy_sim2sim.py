@@ -149,6 +149,7 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "joint_speed_p99_radps",
         "joint_torque_p99_nm",
         "torque_sq_sum_nm2",
+        "swing_power_share",
         "gait",
     }
     assert rollout.joint_vel.shape == rollout.joint_torque.shape == (1, 100, 12)

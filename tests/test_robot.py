@@ -180,6 +180,16 @@ def test_actuator_lag_filters_each_pd_target():
     np.testing.assert_array_equal(lagged_target(servo, target, 0.005, 0.0), target)
 
 
+def test_each_joint_knows_the_foot_it_moves(go2_model):
+    from aerloco.robots import ROBOTS
+
+    np.testing.assert_array_equal(go2_model.joint_leg, np.repeat([0, 1, 2, 3], 3))
+    # Menagerie's Go1 lists its FR joints first; its feet keep the FL, FR, RL, RR order of every spec.
+    go1 = build_model(ROBOTS["go1"])
+    assert go1.joint_names[0] == "FR_hip_joint" and go1.spec.foot_geoms[:2] == ("FL", "FR")
+    np.testing.assert_array_equal(go1.joint_leg, np.repeat([1, 0, 3, 2], 3))
+
+
 def test_hip_joints_and_their_action_scale(go2_model):
     from aerloco.robots import ANYMAL_C, GO1
 

@@ -58,6 +58,9 @@ class SpeedResult:
         joint_torque_p99_nm: 99th percentile of ``|tau_j|`` per joint, applied torque, N m.
         torque_sq_sum_nm2: mean ``sum_j tau_j^2``, (N m)^2 (``nan`` when not recorded): times a motor's
             copper-loss constant ``k`` (W per (N m)^2), the heating that ``mean_power_w`` leaves out.
+        swing_power_share: the share of ``sum_j |tau_j qdot_j|`` (sampled at the control rate) spent by
+            the joints of legs whose foot is off the ground, in [0, 1] (``nan`` when not recorded):
+            whether a gait pays for moving its legs through the air or for carrying the body.
     """
 
     command_vx: float
@@ -73,6 +76,7 @@ class SpeedResult:
     joint_speed_p99_radps: tuple[float, ...] = ()
     joint_torque_p99_nm: tuple[float, ...] = ()
     torque_sq_sum_nm2: float = math.nan
+    swing_power_share: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -89,6 +93,7 @@ class SpeedResult:
             "joint_speed_p99_radps": list(self.joint_speed_p99_radps),
             "joint_torque_p99_nm": list(self.joint_torque_p99_nm),
             "torque_sq_sum_nm2": self.torque_sq_sum_nm2,
+            "swing_power_share": self.swing_power_share,
             "gait": self.gait.to_dict(),
         }
 
@@ -97,7 +102,8 @@ class SpeedResult:
         """Inverse of :meth:`to_dict`; ``None`` reads back as ``nan``."""
         scalars = ("command_vx", "measured_vx", "tracking_error", "survival", "mean_power_w", "cot")
         values = {k: math.nan if data[k] is None else float(data[k]) for k in scalars}
-        optional = ("energy_reward_mean", "reward_per_s", "torque_sq_sum_nm2")  # absent from older results
+        # absent from older results
+        optional = ("energy_reward_mean", "reward_per_s", "torque_sq_sum_nm2", "swing_power_share")
         for key in optional:
             values[key] = math.nan if data.get(key) is None else float(data[key])
         stored = data.get("reward_terms_per_s", {})
@@ -133,6 +139,7 @@ def speed_result_from_rollout(
     reward_terms: Mapping[str, ArrayLike] | None = None,
     joint_vel: ArrayLike | None = None,
     joint_torque: ArrayLike | None = None,
+    joint_leg: ArrayLike | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -154,6 +161,8 @@ def speed_result_from_rollout(
         joint_vel, joint_torque: rad/s and N m, ``[T, J]`` or ``[E, T, J]``; their per-joint 99th
             percentiles of the absolute value over the kept envs and steps; the torques' mean
             ``sum_j tau_j^2`` too.
+        joint_leg: ``[J]`` index into the feet of ``contacts`` of the leg each joint moves; with both
+            joint signals it gives ``swing_power_share``.
 
     Returns:
         :class:`SpeedResult`.
@@ -195,7 +204,20 @@ def speed_result_from_rollout(
         joint_speed_p99_radps=kept_p99(joint_vel, "joint_vel"),
         joint_torque_p99_nm=kept_p99(joint_torque, "joint_torque"),
         torque_sq_sum_nm2=kept_mean(torque_sq, "joint_torque"),
+        swing_power_share=_swing_power_share(contacts_e, joint_vel, joint_torque, joint_leg, keep, skip),
     )
+
+
+def _swing_power_share(contacts_e, joint_vel, joint_torque, joint_leg, keep, skip: int) -> float:
+    """Share of the sampled joint power in legs off the ground (see `SpeedResult`); nan if not recorded."""
+    if joint_vel is None or joint_torque is None or joint_leg is None:
+        return math.nan
+    vel = as_env_major(joint_vel, 1, "joint_vel", dtype=float)[keep, skip:]
+    torque = as_env_major(joint_torque, 1, "joint_torque", dtype=float)[keep, skip:]
+    power = np.abs(vel * torque)  # [E, T, J]
+    swing = ~contacts_e[keep, skip:][..., np.asarray(joint_leg)]  # [E, T, J]
+    total = power.sum()
+    return float((power * swing).sum() / total) if total > 0 else math.nan
 
 
 # ----------------------------------------------------------------------------------------------- JSON

@@ -43,6 +43,7 @@ class SpeedRollout:
     reward_terms: dict[str, np.ndarray] | None = None
     joint_vel: np.ndarray | None = None  # [E, T, J] rad/s at the end of each control step
     joint_torque: np.ndarray | None = None  # [E, T, J] N m, applied, at the end of each control step
+    joint_leg: np.ndarray | None = None  # [J] foot index of the leg each joint moves
 
     def result(self, mass_kg: float, warmup_s: float) -> SpeedResult:
         """`speed_result_from_rollout` of every signal recorded here (those left None are not reported)."""
@@ -60,6 +61,7 @@ class SpeedRollout:
             reward_terms=self.reward_terms,
             joint_vel=self.joint_vel,
             joint_torque=self.joint_torque,
+            joint_leg=self.joint_leg,
         )
 
 
@@ -153,6 +155,7 @@ def rollout_speeds(
                 reward_terms={n: per_env(x) for n, x in rec.terms.items()},
                 joint_vel=per_env(rec.joint_vel),
                 joint_torque=per_env(rec.joint_torque),
+                joint_leg=env.robot.joint_leg,
             )
         )
     return out, env.robot

@@ -83,6 +83,7 @@ class SimModel:
     base_geom_ids: np.ndarray  # collision geoms of the base body (trunk, head)
     leg_geom_ids: np.ndarray  # the robot's other collision geoms except the feet
     floor_geom_id: int
+    joint_leg: np.ndarray  # [J] index into foot_geom_ids of the foot each joint moves
 
     @property
     def physics_dt_s(self) -> float:
@@ -242,6 +243,8 @@ def sim_timing(manifest: PolicyManifest, physics_dt_s: float | None) -> tuple[fl
 
 
 def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimModel:
+    from aerloco.robots.spec import joint_legs
+
     def gid(name: str) -> int:
         i = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, name)
         if i < 0:
@@ -296,6 +299,7 @@ def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimM
         base_geom_ids=base.astype(np.int32),
         leg_geom_ids=legs.astype(np.int32),
         floor_geom_id=floor,
+        joint_leg=joint_legs(m, m.jnt_bodyid[joint_ids], m.geom_bodyid[feet]),
     )
 
 
@@ -428,6 +432,7 @@ def rollout_speed(
         dt_s=dt,
         joint_vel=joint_vel[None],
         joint_torque=joint_torque[None],
+        joint_leg=sim.joint_leg,
     )
     trace = SpeedTrace(
         command_vx=float(command_vx),

@@ -122,6 +122,7 @@ class RobotModel:
     num_undesired_bodies: int
     floor_geom_id: int
     hip_joint_mask: np.ndarray  # [J] bool, the joints `spec.hip_joints` names
+    joint_leg: np.ndarray  # [J] index into `foot_geom_ids` of the foot each joint moves
 
     def action_scale_rad(self, hip_factor: float) -> np.ndarray:
         """[J] joint target per unit action: the spec's scale, times `hip_factor` on the hip joints."""
@@ -318,7 +319,26 @@ def _index(robot: RobotSpec, m: mujoco.MjModel, limits: dict[str, float], floor:
         num_undesired_bodies=int(group.max() + 1) if len(group) else 0,
         floor_geom_id=mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, floor),
         hip_joint_mask=_hip_mask(robot, joint_names),
+        joint_leg=joint_legs(m, m.jnt_bodyid[joint_ids], m.geom_bodyid[foot_ids]),
     )
+
+
+def joint_legs(m: mujoco.MjModel, joint_bodies: np.ndarray, foot_bodies: np.ndarray) -> np.ndarray:
+    """[J] the foot whose body descends from each joint's body (robots list joints in their own order:
+    Menagerie's Go1 starts with FR, its foot list with FL)."""
+
+    def ancestors(body: int) -> set[int]:
+        chain = {body}
+        while body:
+            body = int(m.body_parentid[body])
+            chain.add(body)
+        return chain
+
+    feet = [ancestors(int(b)) for b in foot_bodies]
+    legs = [[f for f, chain in enumerate(feet) if int(j) in chain] for j in joint_bodies]
+    if any(len(hits) != 1 for hits in legs):
+        raise RobotModelError(f"each actuated joint must move exactly one foot, got feet {legs}")
+    return np.array([hits[0] for hits in legs])
 
 
 def _hip_mask(robot: RobotSpec, joint_names: tuple[str, ...]) -> np.ndarray:
