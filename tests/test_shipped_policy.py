@@ -47,6 +47,9 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
     assert result.survival == 1.0 and result.tracking_error < 0.15, (result, MEASURED_ERROR_AT_1_MPS[name])
     # A policy that leans on the torque clip at a walking pace would not transfer to the motors.
     assert (np.array(result.joint_torque_p99_nm) < 0.9 * robot.torque_limit_nm).all(), result
+    # Walking, some but not most of the joint power moves legs through the air (0.20 to 0.41 in this
+    # rollout; NOTES #45); each joint is read against its own foot (the Go1 lists its FR joints first).
+    assert 0.0 < result.swing_power_share < 0.5, result
 
 
 @pytest.mark.parametrize("name", SHIPPED)

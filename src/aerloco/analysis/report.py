@@ -294,6 +294,7 @@ TABLE_COLUMNS = (
     "touch-down phase FR, RL, RR [stride, FL = 0]",
     "joint speed [rad/s, p99 of the fastest joint]",
     "joint torque [N m, p99 of the most loaded joint]",
+    "joint power of legs in swing [%]",
 )
 GAIT_COLUMN = TABLE_COLUMNS.index("gait")
 _CSS = """
@@ -337,6 +338,7 @@ def _row_cells(r: SpeedResult) -> list[str]:
         phase_text(r),
         _fmt(peak(r.joint_speed_p99_radps), 1),
         _fmt(peak(r.joint_torque_p99_nm), 1),
+        _fmt(100 * r.swing_power_share, 0),
     ]
 
 
