@@ -16,10 +16,11 @@ import numpy as np
 from aerloco.analysis.rollout import rollout_speeds
 from aerloco.policy import load_policy
 
+# The joints of each leg from the body out, as every robot here lists them (ANYmal: HAA, HFE, KFE).
 KINDS = ("hip", "thigh", "calf")
 
 
-def split(run, joint_names: tuple[str, ...], joint_leg: np.ndarray, warmup_s: float) -> dict[str, float]:
+def split(run, joint_leg: np.ndarray, warmup_s: float) -> dict[str, float]:
     """{'<kind> <phase>': W} over the envs that did not fall, and 'feet down'."""
     skip = round(warmup_s / run.dt_s)
     keep = ~run.fell
@@ -27,8 +28,9 @@ def split(run, joint_names: tuple[str, ...], joint_leg: np.ndarray, warmup_s: fl
     down = run.contacts[keep, skip:]  # [E, T, 4]
     own = down[..., joint_leg]  # [E, T, J]
     out = {}
-    for kind in KINDS:
-        joints = np.array([kind in n.lower() for n in joint_names])
+    rank = np.array([np.sum(joint_leg[:j] == joint_leg[j]) for j in range(len(joint_leg))])
+    for i, kind in enumerate(KINDS):
+        joints = rank == i
         for phase, mask in (("stance", own), ("swing", ~own)):
             out[f"{kind} {phase}"] = float((power * mask)[..., joints].sum(-1).mean())
     out["feet down"] = float(down.sum(-1).mean())
@@ -47,7 +49,7 @@ def main() -> None:
         policy = load_policy(path)
         runs, robot = rollout_speeds(policy, speeds, args.num_envs, args.duration)
         for run in runs:
-            parts = split(run, robot.joint_names, robot.joint_leg, 4.0)
+            parts = split(run, robot.joint_leg, 4.0)
             watts = "  ".join(f"{k} {v:.2f}" for k, v in parts.items() if k != "feet down")
             total = sum(v for k, v in parts.items() if k != "feet down")
             feet = parts["feet down"]
