@@ -13,6 +13,7 @@ import argparse
 
 import numpy as np
 
+from aerloco.analysis._arrays import surviving_envs
 from aerloco.analysis.rollout import rollout_speeds
 from aerloco.policy import load_policy
 
@@ -20,10 +21,11 @@ from aerloco.policy import load_policy
 KINDS = ("hip", "thigh", "calf")
 
 
-def split(run, joint_leg: np.ndarray, warmup_s: float) -> dict[str, float]:
-    """{'<kind> <phase>': W} over the envs that did not fall, and 'feet down'."""
+def split(run, warmup_s: float) -> dict[str, float]:
+    """{'<kind> <phase>': W} of a `SpeedRollout` over the envs results.json keeps, and 'feet down'."""
     skip = round(warmup_s / run.dt_s)
-    keep = ~run.fell
+    keep = surviving_envs(run.fell, run.fell.shape[0])
+    joint_leg = run.joint_leg
     power = np.abs(run.joint_vel * run.joint_torque)[keep, skip:]  # [E, T, J]
     down = run.contacts[keep, skip:]  # [E, T, 4]
     own = down[..., joint_leg]  # [E, T, J]
@@ -47,9 +49,9 @@ def main() -> None:
     speeds = [float(v) for v in args.speeds.split(",")]
     for path in args.policies:
         policy = load_policy(path)
-        runs, robot = rollout_speeds(policy, speeds, args.num_envs, args.duration)
+        runs, _ = rollout_speeds(policy, speeds, args.num_envs, args.duration)
         for run in runs:
-            parts = split(run, robot.joint_leg, 4.0)
+            parts = split(run, 4.0)
             watts = "  ".join(f"{k} {v:.2f}" for k, v in parts.items() if k != "feet down")
             total = sum(v for k, v in parts.items() if k != "feet down")
             feet = parts["feet down"]

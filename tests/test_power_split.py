@@ -33,8 +33,9 @@ def test_split_reads_each_joint_against_its_own_foot():
         dt_s=0.1,
         joint_vel=np.ones((2, 20, 12)),
         joint_torque=np.broadcast_to(-power, (2, 20, 12)),
+        joint_leg=joint_leg,
     )
-    parts = split(run, joint_leg, warmup_s=0.5)
+    parts = split(run, warmup_s=0.5)
     # Kept frames 5-19: FL, RR stand in 5-11 (7 of 15), FR, RL in 8-19 (12 of 15). A joint kind of power P
     # spends P (7 + 10 * 12 + 12 + 7) / 15 = 146 P / 15 in stance and P (8 + 10 * 3 + 3 + 8) / 15 = 49 P / 15
     # in swing. Reading the first three joints as FL's would give 101 P / 15 in stance.
