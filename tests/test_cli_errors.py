@@ -37,6 +37,10 @@ CASES = [
         "physics.joint_armature_kg_m2 must be >= 0, got -0.01",
     ),
     (
+        ["train", "--set", "env.physics.solver_tolerance=-1e-4"],
+        "physics.solver_tolerance must be >= 0, got -0.0001",
+    ),
+    (
         ["train", "--set", "env.physics.foot_solref=[0, 1]"],
         "physics.foot_solref must be (time constant > 0 s, ratio > 0), got (0.0, 1.0)",
     ),

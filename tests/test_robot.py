@@ -139,6 +139,13 @@ def test_foot_contact_impedance_can_replace_menagerie_soft_feet():
         PhysicsConfig(foot_solimp=(0.0, 0.95, 0.001))
 
 
+def test_solver_tolerance_is_the_models_unless_set():
+    from aerloco.robots.spec import PhysicsConfig
+
+    assert build_model(GO2, PhysicsConfig()).mj_model.opt.tolerance == 1e-8  # MuJoCo's default, kept
+    assert build_model(GO2, PhysicsConfig(solver_tolerance=1e-4)).mj_model.opt.tolerance == 1e-4
+
+
 def test_actuator_lag_filters_each_pd_target():
     from aerloco.deploy.sim2sim import lagged_target
     from aerloco.robots.spec import PhysicsConfig

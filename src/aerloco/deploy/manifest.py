@@ -180,7 +180,7 @@ def manifest_from_training(
         }
         | _randomised_joints(cfg.env.randomization)
         | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {})
-        | _replaced(phys, "joint_armature_kg_m2", "foot_solimp", "foot_solref"),
+        | _replaced(phys, "solver_tolerance", "joint_armature_kg_m2", "foot_solimp", "foot_solref"),
     )
 
 

@@ -28,6 +28,9 @@ class PhysicsConfig:
     timestep_s: float = 0.005
     solver_iterations: int = 4
     line_search_iterations: int = 6
+    # Newton stops early once both its scaled cost improvement and gradient fall below this; None keeps
+    # the model's (MuJoCo's 1e-8). A batch's loop runs until its slowest env stops (benchmarks/NOTES.md #47).
+    solver_tolerance: float | None = None
     foot_condim: int = 3  # normal + 2 tangential friction directions
     cone: str = "pyramidal"  # "pyramidal" or "elliptic"
     # Passive joint terms; None keeps the robot spec's (0 for the Go2, whose Menagerie model has 2 and 0.2).
@@ -59,6 +62,8 @@ class PhysicsConfig:
             raise ValueError(f"physics.actuator_lag_s must be >= 0 s, got {self.actuator_lag_s}")
         if self.joint_armature_kg_m2 is not None and not self.joint_armature_kg_m2 >= 0:
             raise ValueError(f"physics.joint_armature_kg_m2 must be >= 0, got {self.joint_armature_kg_m2}")
+        if self.solver_tolerance is not None and not self.solver_tolerance >= 0:
+            raise ValueError(f"physics.solver_tolerance must be >= 0, got {self.solver_tolerance}")
         if self.foot_solimp is not None and not (
             0 < min(self.foot_solimp[:2]) and max(self.foot_solimp[:2]) <= 1 and self.foot_solimp[2] > 0
         ):
@@ -182,6 +187,8 @@ def _set_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
     spec.option.timestep = physics.timestep_s
     spec.option.iterations = physics.solver_iterations
     spec.option.ls_iterations = physics.line_search_iterations
+    if physics.solver_tolerance is not None:
+        spec.option.tolerance = physics.solver_tolerance
     spec.option.cone = cones[physics.cone]
 
 

@@ -1,0 +1,94 @@
+"""How many Newton iterations does a batch's physics really need? (benchmarks/NOTES.md #47)
+
+MJX solves the contacts of a vmapped batch in one while loop, which ends when its slowest env has
+converged or at the iteration cap, so every env pays for the slowest. This rolls a policy with training's
+commands and resets (its deterministic actions plus N(0, std^2) noise, as a training rollout explores)
+and replays each sampled control step under every lower cap. An env's need is the smallest cap whose
+step matches the cap's bit for bit (a loop that stopped before the cap stops at the same trip under any
+cap above it). Prints, per control step of 4 physics steps, the mean need, the share of envs needing
+the cap, and the share of steps whose slowest env needs the cap (such a batch's loop runs to the cap).
+
+    python benchmarks/solver_trips.py --num-envs 1024 --noise-std 0.3
+    python benchmarks/solver_trips.py --actions zero --set env.physics.solver_tolerance=1e-4
+"""
+
+import argparse
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from aerloco.config import apply_overrides
+from aerloco.policy import load_policy
+from aerloco.rl.ppo import deterministic_action
+from aerloco.tasks import TaskConfig, build_env
+
+
+def with_physics(cfg: TaskConfig, num_envs: int, **physics) -> TaskConfig:
+    env = cfg.env
+    return dataclasses.replace(
+        cfg,
+        env=dataclasses.replace(env, num_envs=num_envs, physics=dataclasses.replace(env.physics, **physics)),
+    )
+
+
+def needs(cfg: TaskConfig, policy, actions: str, noise_std: float, steps: int, seed: int) -> np.ndarray:
+    """Iterations each env's control step needs, [steps // 2, N], sampled over the rollout's second half."""
+    cap = cfg.env.physics.solver_iterations
+    envs = [build_env(with_physics(cfg, cfg.env.num_envs, solver_iterations=k)) for k in range(1, cap + 1)]
+    step = [jax.jit(e.step) for e in envs]
+    env = envs[-1]
+    state = jax.jit(env.reset)(jax.random.PRNGKey(seed))
+    state = env.with_random_episode_progress(state, jax.random.PRNGKey(seed + 1))
+
+    @jax.jit
+    def act(obs: jax.Array, key: jax.Array) -> jax.Array:
+        if actions == "policy":
+            mean = deterministic_action(policy.params, policy.obs_norm, obs)
+        else:
+            mean = jnp.zeros((env.num_envs, env.action_size))
+        return mean + noise_std * jax.random.normal(key, mean.shape)
+
+    out = []
+    for t in range(steps):
+        action = act(state.obs, jax.random.PRNGKey(seed + 2 + t))
+        after = step[-1](state, action)
+        if t >= steps // 2:
+            need = np.full(env.num_envs, cap)
+            for k in range(cap - 1, 0, -1):  # from the top: an env matches every cap at or above its need
+                other = step[k - 1](state, action)
+                same = jnp.all(other.data.qpos == after.data.qpos, -1) & jnp.all(
+                    other.data.qvel == after.data.qvel, -1
+                )
+                need = np.where(np.asarray(same), k, need)
+            out.append(need)
+        state = after
+    return np.stack(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--policy", default="policies/go2-aer-seed", help="its task, physics and networks")
+    ap.add_argument("--actions", choices=("policy", "zero"), default="policy", help="the noise's mean")
+    ap.add_argument("--noise-std", type=float, default=0.0, help="std of the action noise")
+    ap.add_argument("--num-envs", type=int, default=1024)
+    ap.add_argument("--steps", type=int, default=20, help="control steps; the second half is sampled")
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    policy = load_policy(args.policy)
+    cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
+    cap = cfg.env.physics.solver_iterations
+    need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed)
+    print(
+        f"{args.actions} + N(0, {args.noise_std}^2), {args.num_envs} envs, "
+        f"{' '.join(args.set) or 'defaults'}: "
+        f"mean need {need.mean():.2f} of cap {cap}, envs at the cap {(need == cap).mean():.3f}, "
+        f"steps whose slowest env is at the cap {(need.max(1) == cap).mean():.2f}, "
+        f"need histogram 1..{cap} {np.bincount(need.ravel(), minlength=cap + 1)[1:].tolist()}"
+    )
+
+
+if __name__ == "__main__":
+    main()
