@@ -9,7 +9,7 @@ cap above it). Prints, per control step of 4 physics steps, the mean need, the s
 the cap, and the share of steps whose slowest env needs the cap (such a batch's loop runs to the cap).
 
     python benchmarks/solver_trips.py --num-envs 1024 --noise-std 0.3
-    python benchmarks/solver_trips.py --actions zero --set env.physics.solver_tolerance=1e-4
+    python benchmarks/solver_trips.py --num-envs 4096 --actions zero --steps 40 --fresh
 """
 
 import argparse
@@ -33,14 +33,20 @@ def with_physics(cfg: TaskConfig, num_envs: int, **physics) -> TaskConfig:
     )
 
 
-def needs(cfg: TaskConfig, policy, actions: str, noise_std: float, steps: int, seed: int) -> np.ndarray:
-    """Iterations each env's control step needs, [steps // 2, N], sampled over the rollout's second half."""
+def needs(
+    cfg: TaskConfig, policy, actions: str, noise_std: float, steps: int, seed: int, spread: bool = True
+) -> np.ndarray:
+    """Iterations each env's control step needs, [steps // 2, N], sampled over the rollout's second half.
+
+    `spread`: episode progress drawn at random, as training starts (some envs time out and reset during
+    the rollout); False starts every env fresh, as the throughput benchmark's ceiling does."""
     cap = cfg.env.physics.solver_iterations
     envs = [build_env(with_physics(cfg, cfg.env.num_envs, solver_iterations=k)) for k in range(1, cap + 1)]
     step = [jax.jit(e.step) for e in envs]
     env = envs[-1]
     state = jax.jit(env.reset)(jax.random.PRNGKey(seed))
-    state = env.with_random_episode_progress(state, jax.random.PRNGKey(seed + 1))
+    if spread:
+        state = env.with_random_episode_progress(state, jax.random.PRNGKey(seed + 1))
 
     @jax.jit
     def act(obs: jax.Array, key: jax.Array) -> jax.Array:
@@ -76,14 +82,15 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=20, help="control steps; the second half is sampled")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--fresh", action="store_true", help="no env resets mid-rollout, as the ceiling's")
     args = ap.parse_args()
     policy = load_policy(args.policy)
     cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
     cap = cfg.env.physics.solver_iterations
-    need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed)
+    need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed, not args.fresh)
     print(
         f"{args.actions} + N(0, {args.noise_std}^2), {args.num_envs} envs, "
-        f"{' '.join(args.set) or 'defaults'}: "
+        f"{' '.join(args.set) or 'defaults'}{', fresh' if args.fresh else ''}: "
         f"mean need {need.mean():.2f} of cap {cap}, envs at the cap {(need == cap).mean():.3f}, "
         f"steps whose slowest env is at the cap {(need.max(1) == cap).mean():.2f}, "
         f"need histogram 1..{cap} {np.bincount(need.ravel(), minlength=cap + 1)[1:].tolist()}"
