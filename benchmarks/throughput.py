@@ -29,6 +29,8 @@ Output: `<out>/<card>-<commit>.json` (card from `device_kind`, e.g. "h100"; comm
 `git rev-parse --short HEAD`, else "nogit"), rewritten after every env count, and a table on the console.
 Rows of an existing file of the same setup (card, jax version, task, preset, overrides, iterations,
 ceiling steps) for other env counts are kept, so the sizes can be measured in separate invocations.
+`--ceiling-only` times the env step alone (zero and noise actions), for physics variants such as
+`--set env.physics.solver_iterations=3`, and writes `<card>-<commit>-ceiling.json` beside the full run's.
 
 On one H100/H200 (aerloco importable, e.g. `PYTHONPATH=src`; MENAGERIE_ROOT set; rsl-rl-lib carried as
 wheels, see below; `--commit` where the copy of the tree has no .git):
@@ -392,6 +394,11 @@ def earlier_runs(path: Path, result: dict, num_envs: list[int]) -> list[dict]:
     return [run for run in old.get("runs", []) if run.get("num_envs") not in num_envs]
 
 
+def result_path(out: Path, card: str, commit: str, ceiling_only: bool) -> Path:
+    """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it."""
+    return out / f"{card}-{commit}{'-ceiling' if ceiling_only else ''}.json"
+
+
 def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:
     merged = dict(result, runs=sorted(earlier + result["runs"], key=lambda run: run["num_envs"]))
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -412,6 +419,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--iterations", type=int, default=10, help="timed training iterations (ours and rsl_rl's)")
     p.add_argument("--skip-peer", action="store_true", help="skip the rsl-rl-lib run")
     p.add_argument(
+        "--ceiling-only", action="store_true", help="time the env step alone, no training: physics variants"
+    )
+    p.add_argument(
         "--profile", type=Path, help="also write a jax.profiler trace per env count under this folder"
     )
     p.add_argument("--task", default="go2-aer")
@@ -429,6 +439,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
     return args
+
+
+def bench_training(
+    args: argparse.Namespace, env: Any, cfg: TaskConfig, device: jax.Device, row: dict, card: str
+) -> None:
+    """The phases after the ceiling: our training, its split, the optional trace and the peer."""
+    guarded("train", row, partial(bench_train, env, cfg, device, args.iterations, args.seed))
+    print(f"   train   {_fmt(row['train_steps_per_s'])} steps/s (compile {_fmt(row['compile_s'], 1)} s)")
+    guarded("split", row, partial(bench_split, env, cfg, device, args.iterations, args.seed))
+    print(f"   split   collect {_fmt(row.get('collect_s'), 3)} s + update {_fmt(row.get('update_s'), 3)} s")
+    if args.profile:
+        trace = args.profile / f"{card}-{env.num_envs}"
+        guarded("profile", row, partial(profile_train, env, cfg, device, trace, args.seed))
+    if not args.skip_peer:
+        guarded("rsl_rl", row, partial(bench_peer, env, cfg, device, args.iterations, args.seed))
+        print(f"   rsl_rl  {_fmt(row['rsl_rl_steps_per_s'])} steps/s", flush=True)
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -457,12 +483,13 @@ def main(argv: list[str] | None = None) -> dict:
         "iterations": args.iterations,
         "ceiling_steps": args.ceiling_steps,
         "ceiling_repeats": args.ceiling_repeats,
+        "ceiling_only": args.ceiling_only,
         "env": {k: os.environ.get(k) for k in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_FLAGS")},
         "jax_compilation_cache_dir": jax.config.jax_compilation_cache_dir,
         "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
         "runs": [],
     }
-    path = args.out / f"{result['card']}-{commit}.json"
+    path = result_path(args.out, result["card"], commit, args.ceiling_only)
     earlier = earlier_runs(path, result, args.num_envs)
     merged = result
     for num_envs in args.num_envs:
@@ -485,18 +512,8 @@ def main(argv: list[str] | None = None) -> dict:
             f"(N(0, {cfg.ppo.init_noise_std:g}) actions: {_fmt(row.get('ceiling_noise_steps_per_s'))})",
             flush=True,
         )
-        guarded("train", row, partial(bench_train, env, cfg, device, args.iterations, args.seed))
-        print(f"   train   {_fmt(row['train_steps_per_s'])} steps/s (compile {_fmt(row['compile_s'], 1)} s)")
-        guarded("split", row, partial(bench_split, env, cfg, device, args.iterations, args.seed))
-        print(
-            f"   split   collect {_fmt(row.get('collect_s'), 3)} s + update {_fmt(row.get('update_s'), 3)} s"
-        )
-        if args.profile:
-            trace = args.profile / f"{result['card']}-{num_envs}"
-            guarded("profile", row, partial(profile_train, env, cfg, device, trace, args.seed))
-        if not args.skip_peer:
-            guarded("rsl_rl", row, partial(bench_peer, env, cfg, device, args.iterations, args.seed))
-            print(f"   rsl_rl  {_fmt(row['rsl_rl_steps_per_s'])} steps/s", flush=True)
+        if not args.ceiling_only:
+            bench_training(args, env, cfg, device, row, result["card"])
         result["runs"].append(row)
         merged = write_result(path, result, earlier)  # after every size, so a cut-off run keeps the rest
         del env

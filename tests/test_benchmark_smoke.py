@@ -21,7 +21,7 @@ from rsl_rl.runners import OnPolicyRunner  # noqa: E402
 from aerloco.config import apply_overrides  # noqa: E402
 from aerloco.tasks import build_env, make_task  # noqa: E402
 from rsl_rl_adapter import JaxVecEnv, rsl_rl_mismatches, rsl_rl_train_cfg  # noqa: E402
-from throughput import bench_ceiling, card_name, profile_train  # noqa: E402
+from throughput import bench_ceiling, card_name, profile_train, result_path  # noqa: E402
 
 # The tiny training config of `aerloco train`'s tests (conftest.TINY_TRAIN): the profiled iteration is
 # then the same program as theirs, compiled once for both through the persistent cache.
@@ -51,6 +51,12 @@ def test_card_name():
     assert card_name("NVIDIA H100 80GB HBM3") == "h100"
     assert card_name("NVIDIA H200") == "h200"
     assert card_name("cpu") == "cpu"
+
+
+def test_a_ceiling_only_run_never_overwrites_the_full_result():
+    out = Path("benchmarks/results")
+    assert result_path(out, "h100", "1a2b3c4", False) == out / "h100-1a2b3c4.json"
+    assert result_path(out, "h100", "1a2b3c4", True) == out / "h100-1a2b3c4-ceiling.json"
 
 
 def test_adapter_step_matches_env_step(env):
