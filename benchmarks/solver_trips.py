@@ -84,8 +84,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fresh", action="store_true", help="no env resets mid-rollout, as the ceiling's")
     args = ap.parse_args()
-    if args.steps < 2 or args.num_envs < 1 or args.noise_std < 0:
-        ap.error("--steps must be >= 2, --num-envs >= 1 and --noise-std >= 0")
+    for name, low in (("steps", 2), ("num_envs", 1), ("noise_std", 0)):
+        if getattr(args, name) < low:
+            ap.error(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(args, name)}")
     policy = load_policy(args.policy)
     cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
     cap = cfg.env.physics.solver_iterations
