@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from aerloco.config import apply_overrides
+from aerloco.config import ConfigError, apply_overrides
 from aerloco.policy import load_policy
 from aerloco.rl.ppo import deterministic_action
 from aerloco.tasks import TaskConfig, build_env
@@ -87,8 +87,11 @@ def main() -> None:
     for name, low in (("steps", 2), ("num_envs", 1), ("noise_std", 0)):
         if getattr(args, name) < low:
             ap.error(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(args, name)}")
-    policy = load_policy(args.policy)
-    cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
+    try:
+        policy = load_policy(args.policy)
+        cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
+    except (OSError, ConfigError) as err:
+        ap.error(str(err))
     cap = cfg.env.physics.solver_iterations
     need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed, not args.fresh)
     print(
