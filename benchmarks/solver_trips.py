@@ -13,7 +13,6 @@ the cap, and the share of steps whose slowest env needs the cap (such a batch's 
 """
 
 import argparse
-import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -25,14 +24,6 @@ from aerloco.rl.ppo import deterministic_action
 from aerloco.tasks import TaskConfig, build_env
 
 
-def with_physics(cfg: TaskConfig, num_envs: int, **physics) -> TaskConfig:
-    env = cfg.env
-    return dataclasses.replace(
-        cfg,
-        env=dataclasses.replace(env, num_envs=num_envs, physics=dataclasses.replace(env.physics, **physics)),
-    )
-
-
 def needs(
     cfg: TaskConfig, policy, actions: str, noise_std: float, steps: int, seed: int, spread: bool = True
 ) -> np.ndarray:
@@ -41,7 +32,9 @@ def needs(
     `spread`: episode progress drawn at random, as training starts (some envs time out and reset during
     the rollout); False starts every env fresh, as the throughput benchmark's ceiling does."""
     cap = cfg.env.physics.solver_iterations
-    envs = [build_env(with_physics(cfg, cfg.env.num_envs, solver_iterations=k)) for k in range(1, cap + 1)]
+    envs = [
+        build_env(apply_overrides(cfg, [f"env.physics.solver_iterations={k}"])) for k in range(1, cap + 1)
+    ]
     step = [jax.jit(e.step) for e in envs]
     env = envs[-1]
     state = jax.jit(env.reset)(jax.random.PRNGKey(seed))
@@ -89,7 +82,7 @@ def main() -> None:
             ap.error(f"--{name.replace('_', '-')} must be >= {low}, got {getattr(args, name)}")
     try:
         policy = load_policy(args.policy)
-        cfg = with_physics(apply_overrides(policy.cfg, args.set), args.num_envs)
+        cfg = apply_overrides(policy.cfg, [*args.set, f"env.num_envs={args.num_envs}"])
     except (OSError, ConfigError) as err:
         ap.error(str(err))
     cap = cfg.env.physics.solver_iterations
