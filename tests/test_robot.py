@@ -146,6 +146,21 @@ def test_solver_tolerance_is_the_models_unless_set():
     assert build_model(GO2, PhysicsConfig(solver_tolerance=1e-4)).mj_model.opt.tolerance == 1e-4
 
 
+def test_joint_limits_off_drops_their_solver_rows_and_keeps_the_ranges():
+    from mujoco import mjx
+
+    from aerloco.robots.spec import PhysicsConfig
+
+    on, off = build_model(GO2), build_model(GO2, PhysicsConfig(joint_limits=False))
+    # MJX sizes its constraint rows statically: 4 foot contacts x 4 pyramidal edges (condim 3), plus one
+    # range row per limited joint.
+    rows = [mjx.make_data(mjx.put_model(r.mj_model))._impl.efc_J.shape[0] for r in (on, off)]
+    assert rows == [16 + 12, 16]
+    assert on.mj_model.jnt_limited[1:].all() and not off.mj_model.jnt_limited.any()
+    np.testing.assert_array_equal(off.joint_range_rad, on.joint_range_rad)
+    assert off.joint_range_rad[0].tolist() == [-1.0472, 1.0472]  # Menagerie's Go2 hip range, rad
+
+
 def test_actuator_lag_filters_each_pd_target():
     from aerloco.deploy.sim2sim import lagged_target
     from aerloco.robots.spec import PhysicsConfig

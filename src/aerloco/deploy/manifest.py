@@ -14,8 +14,9 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
     training_physics: {...}   (the MJX training model's solver and joint settings, for reference; with
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
                                training drew them per env, actuator_lag_s where its servos lagged,
-                               joint_armature_kg_m2, foot_solimp and foot_solref where it replaced
-                               the model's)
+                               joint_limits: false where it dropped the joint-range constraints,
+                               solver_tolerance, joint_armature_kg_m2, foot_solimp and foot_solref
+                               where it replaced the model's)
 
 Format 2 gives `action_scale_rad` per joint (the Go1's hips move half as far per unit action); format 1
 files, whose one number serves every joint, still load.
@@ -180,6 +181,7 @@ def manifest_from_training(
         }
         | _randomised_joints(cfg.env.randomization)
         | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {})
+        | ({} if phys.joint_limits else {"joint_limits": False})
         | _replaced(phys, "solver_tolerance", "joint_armature_kg_m2", "foot_solimp", "foot_solref"),
     )
 

@@ -32,6 +32,9 @@ class PhysicsConfig:
     # the model's (MuJoCo's 1e-8). A batch's loop runs until its slowest env stops (benchmarks/NOTES.md #47).
     solver_tolerance: float | None = None
     foot_condim: int = 3  # normal + 2 tangential friction directions
+    # False drops the joint-range constraints from the solver (12 of the Go2's 28 constraint rows, which
+    # MJX solves in every step, active or not); the ranges stay in the model for the dof_pos_limits penalty.
+    joint_limits: bool = True
     cone: str = "pyramidal"  # "pyramidal" or "elliptic"
     # Passive joint terms; None keeps the robot spec's (0 for the Go2, whose Menagerie model has 2 and 0.2).
     joint_damping_nm_s_per_rad: float | None = None
@@ -164,7 +167,7 @@ def build_model(
     spec = load_spec(robot)
     _name_feet(spec, robot)
     _set_options(spec, physics)
-    _set_joints(spec, *passive_joint_terms(robot, physics), physics.joint_armature_kg_m2)
+    _set_joints(spec, robot, physics)
     limits = _to_position_servos(spec, *pd_gains(robot, physics), physics.actuator_lag_s)
     if not keep_visuals:
         _drop_visual_assets(spec)
@@ -208,16 +211,17 @@ def pd_gains(robot: RobotSpec, physics: PhysicsConfig) -> tuple[float, float]:
     return (robot.kp_nm_per_rad if kp is None else kp, robot.kd_nm_s_per_rad if kd is None else kd)
 
 
-def _set_joints(
-    spec: mujoco.MjSpec, damping_nm_s_per_rad: float, frictionloss_nm: float, armature_kg_m2: float | None
-) -> None:
+def _set_joints(spec: mujoco.MjSpec, robot: RobotSpec, physics: PhysicsConfig) -> None:
+    damping_nm_s_per_rad, frictionloss_nm = passive_joint_terms(robot, physics)
     for joint in spec.joints:
         if joint.type == mujoco.mjtJoint.mjJNT_FREE:
             continue
         joint.damping = [damping_nm_s_per_rad, 0.0, 0.0]  # linear coefficient only
         joint.frictionloss = frictionloss_nm
-        if armature_kg_m2 is not None:
-            joint.armature = armature_kg_m2
+        if physics.joint_armature_kg_m2 is not None:
+            joint.armature = physics.joint_armature_kg_m2
+        if not physics.joint_limits:
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
 
 
 def _to_position_servos(
