@@ -122,6 +122,11 @@ def test_full_model_and_timing(manifest, go2_model):
     zero = build_sim_model(dataclasses.replace(manifest, training_physics=physics), training_joints=True)
     assert (zero.mj_model.dof_armature[sim.qvel_adr] == 0.0).all()
     assert (m.dof_armature[sim.qvel_adr] == 0.01).all()  # Menagerie's go2.xml default class
+    assert zero.mj_model.jnt_limited[m.dof_jntid[sim.qvel_adr]].all()  # training's ranges held
+    physics = dict(manifest.training_physics) | {"joint_limits": False}
+    free = build_sim_model(dataclasses.replace(manifest, training_physics=physics), training_joints=True)
+    assert not free.mj_model.jnt_limited[m.dof_jntid[sim.qvel_adr]].any()
+    assert m.jnt_limited[m.dof_jntid[sim.qvel_adr]].all()  # Menagerie's ranges unless asked
 
 
 def test_run_sim2sim_writes_results(export_dir, tmp_path):

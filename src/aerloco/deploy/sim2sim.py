@@ -206,9 +206,10 @@ def build_sim_model(
         manifest: the exported policy's manifest (robot, joints, timing).
         physics_dt_s: physics timestep; None keeps policy.json's (and its decimation). Otherwise the
             decimation becomes control_dt_s / physics_dt_s, which must be a whole number.
-        training_joints: give the actuated joints training's passive damping and frictionloss, and its
-            armature where training replaced the model's (from policy.json's training_physics), to
-            tell their share of a gap from that of contacts and solver.
+        training_joints: give the actuated joints training's passive damping and frictionloss, its
+            armature where training replaced the model's, and no range constraints where training had
+            none (from policy.json's training_physics), to tell their share of a gap from that of
+            contacts and solver.
     """
     from aerloco.robots import ROBOTS
     from aerloco.robots.spec import load_spec
@@ -226,6 +227,8 @@ def build_sim_model(
         m.dof_frictionloss[sim.qvel_adr] = trained.get("joint_frictionloss_nm", 0.0)
         if "joint_armature_kg_m2" in trained:
             m.dof_armature[sim.qvel_adr] = trained["joint_armature_kg_m2"]
+        if trained.get("joint_limits") is False:
+            m.jnt_limited[m.dof_jntid[sim.qvel_adr]] = 0
     return sim
 
 
