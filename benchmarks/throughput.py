@@ -65,7 +65,6 @@ import contextlib
 import dataclasses
 import io
 import json
-import re
 import subprocess
 import sys
 import tarfile
@@ -85,21 +84,13 @@ from aerloco.config import ConfigError, apply_overrides, to_dict
 from aerloco.rl import ppo, sharding
 from aerloco.runner import portable_argv
 from aerloco.tasks import TaskConfig, build_env, make_task
+from cards import card_name
 
 REPO = Path(__file__).resolve().parents[1]
 GB = 1e9
 
 
 # --------------------------------------------------------------------------------------------- helpers
-
-
-def card_name(device_kind: str) -> str:
-    """Short lowercase card name: "NVIDIA H100 80GB HBM3" -> "h100", "NVIDIA H200" -> "h200", "cpu"."""
-    kind = device_kind.lower().replace("nvidia", " ")
-    match = re.search(r"\b([a-z]+\d+[a-z]*)\b", kind)
-    if match:
-        return match.group(1)
-    return re.sub(r"[^a-z0-9]+", "-", kind).strip("-") or "unknown"
 
 
 def git_commit() -> tuple[str, bool | None]:
