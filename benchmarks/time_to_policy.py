@@ -96,10 +96,22 @@ def check(aerloco: list[str], folder: Path, out: Path) -> tuple[dict, float]:
     return check_entry(out / "results.json", rc), seconds
 
 
+def last_metrics(folder: Path) -> dict:
+    """The last row of the run's `metrics.jsonl`: its iteration and env step counts."""
+    path = folder / "metrics.jsonl"
+    rows = path.read_text().splitlines() if path.exists() else []
+    if not (folder / "run.json").exists() or not rows:
+        raise SystemExit(
+            f"time_to_policy: error: {folder} has no run.json or no metrics.jsonl row "
+            "(not a run folder, or no iteration finished)"
+        )
+    return json.loads(rows[-1])
+
+
 def run_entry(folder: Path, wall_s: float | None, check_result: dict, check_s: float) -> dict:
     run_json = json.loads((folder / "run.json").read_text())
     config_args = run_json.get("argv", [])
-    last = json.loads((folder / "metrics.jsonl").read_text().splitlines()[-1])
+    last = last_metrics(folder)
     return {
         "folder": folder.name,
         "argv": config_args[1:],
@@ -144,8 +156,8 @@ def main(argv: list[str] | None = None) -> list[dict]:
     runs: list[dict] = []
     if args.from_run:
         for folder in args.from_run:
-            if not (folder / "run.json").exists():
-                raise SystemExit(f"time_to_policy: error: {folder} has no run.json (not a run folder)")
+            last_metrics(folder)  # before the check's minute, not after it
+        for folder in args.from_run:
             result, check_s = check(aerloco, folder, args.logdir / f"check-{folder.name}")
             runs.append(run_entry(folder, None, result, check_s))
     for limit in [] if args.from_run else parse_limits(args.time_limits):

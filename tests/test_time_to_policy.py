@@ -122,6 +122,17 @@ def test_from_run_checks_a_folder_and_reports_its_recorded_limit(fake, tmp_path)
     assert (run["time_limit_s"], run["wall_s"], run["check"]["passed"]) == (200.0, None, True)
 
 
+@pytest.mark.parametrize("files", [{}, {"run.json": "{}"}, {"run.json": "{}", "metrics.jsonl": ""}])
+def test_from_run_of_a_folder_without_a_finished_iteration_ends_with_one_line(tmp_path, files):
+    folder = tmp_path / "run"
+    folder.mkdir()
+    for name, text in files.items():
+        (folder / name).write_text(text)
+    never = f"{sys.executable} -c 'raise SystemExit(3)'"  # the check must not start
+    with pytest.raises(SystemExit, match="has no run.json or no metrics.jsonl row"):
+        main(["--from-run", str(folder), "--aerloco", never, "--out", str(tmp_path)])
+
+
 def test_recorded_time_limit_reads_the_set_arguments():
     assert recorded_time_limit({"argv": ["cli.py", "train", "--set", "run.time_limit_s=200"]}) == 200.0
     assert recorded_time_limit({"argv": ["cli.py", "train", "--set", "ppo.learning_rate=1e-4"]}) is None
