@@ -84,7 +84,7 @@ from aerloco.config import ConfigError, apply_overrides, to_dict
 from aerloco.rl import ppo, sharding
 from aerloco.runner import portable_argv
 from aerloco.tasks import TaskConfig, build_env, make_task
-from cards import card_name
+from result_files import card_name, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 GB = 1e9
@@ -392,10 +392,7 @@ def result_path(out: Path, card: str, commit: str, ceiling_only: bool) -> Path:
 
 def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:
     merged = dict(result, runs=sorted(earlier + result["runs"], key=lambda run: run["num_envs"]))
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps(merged, indent=1) + "\n")
-    tmp.replace(path)
+    write_json(path, merged)
     return merged
 
 

@@ -39,7 +39,7 @@ import sys
 import time
 from pathlib import Path
 
-from cards import card_name
+from result_files import card_name, write_json
 
 CHECK_SPEEDS_MPS = (0.5, 1.0, 1.5, 2.0)
 CHECK_THRESHOLD_MPS = 0.15
@@ -129,10 +129,7 @@ def run_entry(folder: Path, wall_s: float | None, check_result: dict, check_s: f
 def write(out: Path, runs: list[dict]) -> Path:
     card, commit = runs[0]["card"], runs[0]["commit"]
     path = out / f"{card}-{commit}-time-to-policy.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_suffix(".tmp")
-    tmp.write_text(json.dumps({"card": card, "commit": commit, "runs": runs}, indent=1) + "\n")
-    tmp.replace(path)
+    write_json(path, {"card": card, "commit": commit, "runs": runs})
     return path
 
 

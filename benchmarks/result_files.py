@@ -1,9 +1,11 @@
-"""Short card names for benchmark result files, without importing JAX (a parent process of a timed run
+"""Names and writes benchmark result files, without importing JAX (a parent process of a timed run
 must not set up the accelerator, or change its allocator settings, before its child does)."""
 
 from __future__ import annotations
 
+import json
 import re
+from pathlib import Path
 
 
 def card_name(device_kind: str) -> str:
@@ -13,3 +15,11 @@ def card_name(device_kind: str) -> str:
     if match:
         return match.group(1)
     return re.sub(r"[^a-z0-9]+", "-", kind).strip("-") or "unknown"
+
+
+def write_json(path: Path, doc: dict) -> None:
+    """Writes `doc` through a temporary file and a rename, so an interrupted run leaves the old file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_suffix(".tmp")
+    tmp.write_text(json.dumps(doc, indent=1) + "\n")
+    tmp.replace(path)
