@@ -24,7 +24,7 @@ On one H100 (MENAGERIE_ROOT set, aerloco importable):
 
     python benchmarks/time_to_policy.py --time-limits 120,180,240 --out DIR
 
-On the CPU, for shipped policies (no training; ~4 min each on 2 cores):
+On the CPU, for shipped policies (no training; the check took 46 to 57 s each on 2 cores, NOTES #50):
 
     python benchmarks/time_to_policy.py --from-run policies/go2-aer-paper --out benchmarks/results
 """
