@@ -41,6 +41,27 @@ CASES = [
         "physics.solver_tolerance must be >= 0, got -0.0001",
     ),
     (
+        ["train", "--set", "env.physics.cone=round"],
+        "physics.cone 'round' is not allowed; allowed: ['pyramidal', 'elliptic']",
+    ),
+    (
+        ["train", "--set", "env.physics.solver=pgs"],
+        "physics.solver 'pgs' is not allowed; allowed: ['newton', 'cg']",
+    ),
+    (
+        ["train", "--set", "env.physics.solver_iterations=0"],
+        "physics.solver_iterations must be >= 1, got 0",
+    ),
+    (
+        ["train", "--set", "env.physics.line_search_iterations=-1"],
+        "physics.line_search_iterations must be >= 1, got -1",
+    ),
+    (
+        ["train", "--set", "env.physics.foot_condim=2"],
+        "physics.foot_condim must be one of [1, 3, 4, 6], got 2",
+    ),
+    (["train", "--set", "env.physics.timestep_s=0"], "physics.timestep_s must be > 0 s, got 0.0"),
+    (
         ["train", "--set", "env.physics.foot_solref=[0, 1]"],
         "physics.foot_solref must be (time constant > 0 s, ratio > 0), got (0.0, 1.0)",
     ),

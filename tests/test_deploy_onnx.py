@@ -128,6 +128,9 @@ def test_manifest_names_a_servo_lag_for_sim2sim(exported, go2_model):
     assert bare.training_physics["joint_armature_kg_m2"] == 0.0
     assert "foot_solimp" not in bare.training_physics and "foot_solref" not in bare.training_physics
     assert "solver_tolerance" not in bare.training_physics and "joint_limits" not in bare.training_physics
+    assert "solver" not in bare.training_physics  # Newton: shipped policy.json unchanged
+    cg = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(solver="cg"))
+    assert cg.training_physics["solver"] == "cg"
     free = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(joint_limits=False))
     assert free.training_physics["joint_limits"] is False
     loose = _manifest_with_env(exported[0], go2_model, physics=PhysicsConfig(solver_tolerance=1e-4))

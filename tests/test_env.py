@@ -323,3 +323,24 @@ def test_with_command_sets_every_frames_command():
     # without base_lin_vel the command starts at 6 in each 45-entry frame: 6, 51, 96 (and +2)
     np.testing.assert_array_equal(np.flatnonzero(np.asarray(stacked[0])), [6, 8, 51, 53, 96, 98])
     np.testing.assert_array_equal(np.asarray(stacked[0, 51:54]), [1.5, 0.0, -0.5])
+
+
+def test_warp_notice_is_dropped_and_other_output_kept():
+    from aerloco.envs import without_warp_notice
+
+    printed = (
+        "Failed to import warp: No module named 'warp'\n"
+        "Failed to import mujoco_warp: No module named 'warp'\n"
+        "Failed to import warp: CUDA driver too old\n"
+    )
+    assert without_warp_notice(printed) == "Failed to import warp: CUDA driver too old\n"
+
+
+def test_importing_the_env_prints_nothing():
+    import subprocess
+    import sys
+
+    out = subprocess.run(
+        [sys.executable, "-c", "import aerloco.envs.locomotion"], capture_output=True, text=True, check=True
+    )
+    assert out.stdout == ""

@@ -42,6 +42,14 @@ def test_solver_options_and_no_meshes(go2_model):
     m = go2_model.mj_model
     assert m.opt.timestep == 0.005 and m.opt.cone == mujoco.mjtCone.mjCONE_PYRAMIDAL
     assert m.opt.iterations == 4 and m.nmesh == 0
+    assert m.opt.solver == mujoco.mjtSolver.mjSOL_NEWTON
+
+
+def test_conjugate_gradient_solver():
+    from aerloco.robots.spec import PhysicsConfig
+
+    m = build_model(GO2, PhysicsConfig(solver="cg", solver_iterations=12)).mj_model
+    assert m.opt.solver == mujoco.mjtSolver.mjSOL_CG and m.opt.iterations == 12
 
 
 def test_contact_groups(go2_model):

@@ -15,6 +15,7 @@ pose, gains and torque limits are the ones the policy was trained with. Layout (
                                joint_damping_range_nm_s_per_rad / joint_frictionloss_range_nm where
                                training drew them per env, actuator_lag_s where its servos lagged,
                                joint_limits: false where it dropped the joint-range constraints,
+                               solver: "cg" where it did not use Newton,
                                solver_tolerance, joint_armature_kg_m2, foot_solimp and foot_solref
                                where it replaced the model's)
 
@@ -182,6 +183,7 @@ def manifest_from_training(
         | _randomised_joints(cfg.env.randomization)
         | ({"actuator_lag_s": phys.actuator_lag_s} if phys.actuator_lag_s > 0 else {})
         | ({} if phys.joint_limits else {"joint_limits": False})
+        | ({} if phys.solver == "newton" else {"solver": phys.solver})
         | _replaced(phys, "solver_tolerance", "joint_armature_kg_m2", "foot_solimp", "foot_solref"),
     )
 

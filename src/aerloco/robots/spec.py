@@ -21,11 +21,21 @@ class RobotModelError(RuntimeError):
     """The robot's Menagerie files are missing or the spec does not match the model."""
 
 
+_CHOICES = {
+    "solver": {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG},
+    "cone": {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC},
+}
+_FOOT_CONDIMS = (1, 3, 4, 6)  # MuJoCo's: normal only, + 2 sliding, + torsional, + 2 rolling directions
+
+
 @dataclass(kw_only=True, frozen=True)
 class PhysicsConfig:
     """Solver settings of the training model."""
 
     timestep_s: float = 0.005
+    # "newton" (MuJoCo's default) or "cg": conjugate gradient, cheaper trips (no Hessian to factor) but
+    # more of them, 16 to match Newton's 4 and slower overall (benchmarks/NOTES.md #51); MJX has no PGS.
+    solver: str = "newton"
     solver_iterations: int = 4
     line_search_iterations: int = 6
     # Newton stops early once both its scaled cost improvement and gradient fall below this; None keeps
@@ -57,6 +67,20 @@ class PhysicsConfig:
     foot_solref: tuple[float, float] | None = None  # (time constant s, damping ratio)
 
     def __post_init__(self) -> None:
+        if not self.timestep_s > 0:
+            raise ValueError(f"physics.timestep_s must be > 0 s, got {self.timestep_s}")
+        for name in ("solver", "cone"):
+            if getattr(self, name) not in _CHOICES[name]:
+                raise ValueError(
+                    f"physics.{name} {getattr(self, name)!r} is not allowed; allowed: {list(_CHOICES[name])}"
+                )
+        for name in ("solver_iterations", "line_search_iterations"):
+            if not getattr(self, name) >= 1:
+                raise ValueError(f"physics.{name} must be >= 1, got {getattr(self, name)}")
+        if self.foot_condim not in _FOOT_CONDIMS:
+            raise ValueError(
+                f"physics.foot_condim must be one of {list(_FOOT_CONDIMS)}, got {self.foot_condim}"
+            )
         if self.kp_nm_per_rad is not None and not self.kp_nm_per_rad > 0:
             raise ValueError(f"physics.kp_nm_per_rad must be > 0, got {self.kp_nm_per_rad}")
         if self.kd_nm_s_per_rad is not None and not self.kd_nm_s_per_rad >= 0:
@@ -186,13 +210,13 @@ def _name_feet(spec: mujoco.MjSpec, robot: RobotSpec) -> None:
 
 
 def _set_options(spec: mujoco.MjSpec, physics: PhysicsConfig) -> None:
-    cones = {"pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL, "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC}
     spec.option.timestep = physics.timestep_s
+    spec.option.solver = _CHOICES["solver"][physics.solver]
     spec.option.iterations = physics.solver_iterations
     spec.option.ls_iterations = physics.line_search_iterations
     if physics.solver_tolerance is not None:
         spec.option.tolerance = physics.solver_tolerance
-    spec.option.cone = cones[physics.cone]
+    spec.option.cone = _CHOICES["cone"][physics.cone]
 
 
 def passive_joint_terms(robot: RobotSpec, physics: PhysicsConfig) -> tuple[float, float]:
