@@ -38,6 +38,8 @@ class RunConfig:
         for name in ("max_iterations", "save_interval", "keep_last", "log_interval"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if not self.time_limit_s >= 0:
+            raise ValueError(f"time_limit_s must be >= 0 s (0: no limit), got {self.time_limit_s}")
 
 
 @dataclass(kw_only=True, frozen=True)

@@ -115,6 +115,22 @@ class EnvConfig:
             if lo > hi:
                 raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
         r = self.randomization
+        for name, (lo, hi) in {
+            "randomization.friction": r.friction,
+            "randomization.added_base_mass_kg": r.added_base_mass_kg,
+            "randomization.motor_strength": r.motor_strength,
+        }.items():
+            if lo > hi:
+                raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
+        for name, value in {
+            "commands.resample_time_s": c.resample_time_s,
+            "curriculum.threshold": k.threshold,
+            "randomization.push_interval_s": r.push_interval_s,
+        }.items():
+            if not value > 0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+        if not k.step_mps >= 0:
+            raise ValueError(f"curriculum.step_mps must be >= 0, got {k.step_mps}")
         for name, bounds in {
             "randomization.joint_damping_nm_s_per_rad": r.joint_damping_nm_s_per_rad,
             "randomization.joint_frictionloss_nm": r.joint_frictionloss_nm,

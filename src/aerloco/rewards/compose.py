@@ -50,9 +50,26 @@ class RewardConfig:
             raise ValueError(f"reward composition {self.composition!r} is not one of {COMPOSITIONS}")
         if self.sigma_aux <= 0:
             raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
-        for name in ("energy_joule_w_per_nm2", "energy_power_filter_s"):
-            if getattr(self, name) < 0:
+        for name in (
+            "energy_joule_w_per_nm2",
+            "energy_power_filter_s",
+            "energy_sigma_lin",
+            "energy_sigma_ang",
+        ):
+            if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        # Each is a divisor: exp(-err^2 / std^2), P / scale with the speed floors, P / sigma.
+        for name in (
+            "tracking_std_mps",
+            "energy_clip_lin_mps",
+            "energy_clip_ang_radps",
+            "energy_fixed_sigma_w",
+            "energy_alpha_clip_mps",
+        ):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0, got {getattr(self, name)}")
+        if not self.energy_sigma_lin + self.energy_sigma_ang > 0:
+            raise ValueError("energy_sigma_lin and energy_sigma_ang are both 0: the energy scale would be 0")
 
     def params(self) -> RewardParams:
         """This config as arrays, the form the env carries in its state. Every scalar field maps to the

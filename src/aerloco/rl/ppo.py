@@ -70,6 +70,35 @@ class PPOConfig:
     def __post_init__(self) -> None:
         if self.schedule not in ("adaptive", "fixed"):
             raise ValueError(f"schedule must be 'adaptive' or 'fixed', got {self.schedule!r}")
+        for name, ok, allowed in _PPO_BOUNDS:
+            if not ok(getattr(self, name)):
+                raise ValueError(f"{name} must be {allowed}, got {getattr(self, name)}")
+        for name in ("actor_hidden", "critic_hidden"):
+            if not all(width >= 1 for width in getattr(self, name)):
+                raise ValueError(f"{name} widths must be >= 1, got {list(getattr(self, name))}")
+        if not self.min_learning_rate <= self.max_learning_rate:
+            lo, hi = self.min_learning_rate, self.max_learning_rate
+            raise ValueError(f"min_learning_rate {lo} must be <= max_learning_rate {hi}")
+
+
+# (field, test, what is allowed): values the update would take without an error and learn nothing from,
+# or fail on deep inside the jitted iteration.
+_PPO_BOUNDS = (
+    *(
+        (n, lambda v: v >= 1, ">= 1")
+        for n in ("num_steps_per_env", "num_learning_epochs", "num_mini_batches")
+    ),
+    *(
+        (n, lambda v: v > 0, "> 0")
+        for n in ("learning_rate", "min_learning_rate", "desired_kl", "clip_param", "max_grad_norm")
+    ),
+    ("init_noise_std", lambda v: v > 0, "> 0"),
+    ("lr_adapt_factor", lambda v: v > 1, "> 1"),
+    ("entropy_coef", lambda v: v >= 0, ">= 0"),
+    ("value_loss_coef", lambda v: v >= 0, ">= 0"),
+    ("gamma", lambda v: 0 < v <= 1, "in (0, 1]"),
+    ("lam", lambda v: 0 <= v <= 1, "in [0, 1]"),
+)
 
 
 class PPOBatch(NamedTuple):
