@@ -104,18 +104,13 @@ class EnvConfig:
             raise ValueError(f"hip_action_scale_factor must be > 0, got {self.hip_action_scale_factor}")
         if self.episode_length_s <= 0:
             raise ValueError(f"episode_length_s must be > 0, got {self.episode_length_s}")
-        c, k = self.commands, self.curriculum
+        c, k, r = self.commands, self.curriculum, self.randomization
         for name, (lo, hi) in {
             "commands.lin_vel_x_mps": c.lin_vel_x_mps,
             "commands.lin_vel_y_mps": c.lin_vel_y_mps,
             "commands.ang_vel_z_radps": c.ang_vel_z_radps,
             "curriculum.limit_lin_vel_x_mps": k.limit_lin_vel_x_mps,
             "curriculum.limit_lin_vel_y_mps": k.limit_lin_vel_y_mps,
-        }.items():
-            if lo > hi:
-                raise ValueError(f"{name} must be (low, high) with low <= high, got {(lo, hi)}")
-        r = self.randomization
-        for name, (lo, hi) in {
             "randomization.friction": r.friction,
             "randomization.added_base_mass_kg": r.added_base_mass_kg,
             "randomization.motor_strength": r.motor_strength,

@@ -48,8 +48,6 @@ class RewardConfig:
             raise ValueError(f"unknown reward term(s) {unknown}; known terms: {sorted(TERMS)}")
         if self.composition not in COMPOSITIONS:
             raise ValueError(f"reward composition {self.composition!r} is not one of {COMPOSITIONS}")
-        if self.sigma_aux <= 0:
-            raise ValueError(f"sigma_aux must be > 0, got {self.sigma_aux}")
         for name in (
             "energy_joule_w_per_nm2",
             "energy_power_filter_s",
@@ -58,8 +56,9 @@ class RewardConfig:
         ):
             if not getattr(self, name) >= 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        # Each is a divisor: exp(-err^2 / std^2), P / scale with the speed floors, P / sigma.
+        # Each is a divisor: of the penalty sum, of err^2 in the tracking terms, or of P in the energy terms.
         for name in (
+            "sigma_aux",
             "tracking_std_mps",
             "energy_clip_lin_mps",
             "energy_clip_ang_radps",
