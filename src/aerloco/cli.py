@@ -109,7 +109,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse's own errors as one line too: it would print the whole usage block before them."""
 
     def error(self, message: str):
-        raise _UsageError(f"{self.prog.removeprefix('aerloco ')}: {message}")
+        command = self.prog.removeprefix("aerloco").strip()  # empty for the top-level parser
+        raise _UsageError(f"{command}: {message}" if command else message)
 
 
 def build_parser() -> argparse.ArgumentParser:

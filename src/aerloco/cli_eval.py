@@ -165,6 +165,10 @@ def cmd_eval(args: argparse.Namespace) -> int:
     speeds = parse_speeds(args.speeds)
     _positive("--num-envs", args.num_envs)
     _positive("--duration", args.duration)
+    if args.warmup < 0:
+        raise ConfigError(f"--warmup must be >= 0 s, got {args.warmup}")
+    if args.check_tracking is not None:
+        _positive("--check-tracking", args.check_tracking)
     if args.warmup >= args.duration:
         raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
     video_size = parse_video_size(args.video_size)
