@@ -1,8 +1,12 @@
 """Bad input: one line naming the value and what is allowed, exit code 2, no traceback, nothing written."""
 
+from pathlib import Path
+
 import pytest
 
 from aerloco.cli import main
+
+SHIPPED = Path(__file__).resolve().parents[1] / "policies" / "go2-aer-seed"
 
 CASES = [
     (
@@ -141,3 +145,21 @@ def test_env_count_must_split_into_minibatches(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert "must be divisible by num_mini_batches=4" in err and "\n" not in err
     assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["train", "--logdir", "{blocked}/runs"],
+        ["eval", str(SHIPPED), "--speeds", "1", "--out", "{blocked}/eval"],
+        ["export", str(SHIPPED), "--out", "{blocked}/export"],
+    ],
+    ids=["train", "eval", "export"],
+)
+def test_output_folder_under_a_file_gives_one_line(argv, tmp_path, capsys):
+    blocked = tmp_path / "a-file"
+    blocked.write_text("")
+    assert main([a.format(blocked=blocked) for a in argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("aerloco: error: Not a directory: ") and "\n" not in err
+    assert str(blocked) in err

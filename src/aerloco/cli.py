@@ -15,7 +15,9 @@ from aerloco import cli_eval
 from aerloco.config import ConfigError, apply_overrides
 from aerloco.deploy import cli as deploy_cli
 
-USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoundError)
+# An output path under a file, or one the user may not write: the path is the bad value.
+_PATH_ERRORS = (NotADirectoryError, IsADirectoryError, FileExistsError, PermissionError)
+USER_ERRORS: tuple[type[Exception], ...] = (ConfigError, ValueError, FileNotFoundError, *_PATH_ERRORS)
 
 
 def _user_errors() -> tuple[type[Exception], ...]:
@@ -138,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except _user_errors() as err:
         message = str(err).splitlines()[0] if str(err) else type(err).__name__
+        if isinstance(err, OSError) and err.filename:  # not "[Errno 20] ...": what and where
+            message = f"{err.strerror}: {err.filename}"
         print(f"aerloco: error: {message}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
