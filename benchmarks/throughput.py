@@ -65,6 +65,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import re
 import subprocess
 import sys
 import tarfile
@@ -385,9 +386,19 @@ def earlier_runs(path: Path, result: dict, num_envs: list[int]) -> list[dict]:
     return [run for run in old.get("runs", []) if run.get("num_envs") not in num_envs]
 
 
-def result_path(out: Path, card: str, commit: str, ceiling_only: bool) -> Path:
-    """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it."""
-    return out / f"{card}-{commit}{'-ceiling' if ceiling_only else ''}.json"
+def _variant(override: str) -> str:
+    """`env.physics.joint_limits=false` -> `joint_limits-false`: a file-name part for a --set."""
+    key, _, value = override.partition("=")
+    return re.sub(r"[^A-Za-z0-9_.]+", "-", f"{key.split('.')[-1]}-{value}").strip("-")
+
+
+def result_path(out: Path, card: str, commit: str, ceiling_only: bool, overrides: list[str] = ()) -> Path:
+    """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it,
+    and each physics variant to its own file (`-ceiling-joint_limits-false`), so the variants of one
+    commit sit side by side."""
+    if not ceiling_only:
+        return out / f"{card}-{commit}.json"
+    return out / f"{card}-{commit}-ceiling{''.join('-' + _variant(o) for o in overrides)}.json"
 
 
 def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:
@@ -477,7 +488,7 @@ def main(argv: list[str] | None = None) -> dict:
         "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
         "runs": [],
     }
-    path = result_path(args.out, result["card"], commit, args.ceiling_only)
+    path = result_path(args.out, result["card"], commit, args.ceiling_only, args.set)
     earlier = earlier_runs(path, result, args.num_envs)
     merged = result
     for num_envs in args.num_envs:
