@@ -57,6 +57,10 @@ def test_a_ceiling_only_run_never_overwrites_the_full_result():
     out = Path("benchmarks/results")
     assert result_path(out, "h100", "1a2b3c4", False) == out / "h100-1a2b3c4.json"
     assert result_path(out, "h100", "1a2b3c4", True) == out / "h100-1a2b3c4-ceiling.json"
+    variants = ["env.physics.joint_limits=false", "env.physics.foot_solref=[0.02, 1]"]
+    assert result_path(out, "h100", "1a2b3c4", True, variants) == (
+        out / "h100-1a2b3c4-ceiling-joint_limits-false-foot_solref-0.02-1.json"
+    )
 
 
 def test_adapter_step_matches_env_step(env):
