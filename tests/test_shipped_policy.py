@@ -19,10 +19,13 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-seed-sigma150-energy2.5": 0.019,
     "go2-aer-seed-sigma150-energy2.5-slow": 0.022,  # the above fine-tuned on slow straight commands
     "go2-aer-seed-joints-rand": 0.009,  # fine-tuned with randomised joint damping, in damping-0 physics
+    "go2-aer-seed-hip-half": 0.017,  # from scratch with the hip actions halved, 58 M steps
+    "go2-aer-seed-slow-share": 0.017,  # from scratch with 30 % slow straight commands, 60 M steps
     "go2-velocity": 0.028,
     "go2-velocity-energy-1e-3": 0.028,
     "go2-velocity-energy-5e-3": 0.036,
     "go1-aer": 0.016,
+    "go1-aer-hip-half": 0.031,  # the go1-aer task's default halved hips, from scratch
     "go1-velocity": 0.046,
     "anymal-c-aer": 0.041,  # evaluated at 8 Newton iterations (trained at 4)
     "anymal-c-velocity": 0.044,

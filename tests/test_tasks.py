@@ -82,3 +82,14 @@ def test_each_robot_gets_its_own_isaac_lab_velocity_weights():
     # legged_gym's only_positive_rewards for the ANYmal baseline only (NOTES #17).
     clipped = {t: make_task(t).reward.clip_negative_total for t in ("go2-velocity", "anymal-c-velocity")}
     assert clipped == {"go2-velocity": False, "anymal-c-velocity": True}
+
+
+def test_only_the_floored_anymal_baseline_starts_at_half_the_action_std():
+    stds = {task: make_task(task).ppo.init_noise_std for task in TASKS}
+    # At std 1 its floored reward is 0 in almost every step and PPO never learns (NOTES #22, #54).
+    assert stds == {
+        "go2-aer": 1.0, "go2-velocity": 1.0, "go1-aer": 1.0, "go1-velocity": 1.0,
+        "anymal-c-aer": 1.0, "anymal-c-velocity": 0.5,
+    }  # fmt: skip
+    cfg = apply_overrides(make_task("anymal-c-velocity"), ["ppo.init_noise_std=1.0"])
+    assert cfg.ppo.init_noise_std == 1.0

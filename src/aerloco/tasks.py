@@ -98,6 +98,12 @@ TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str, str], RewardCon
 }
 
 
+# Initial action std where PPO's default 1.0 gives nothing to learn from: under the ANYmal C velocity
+# task's floored reward almost every step of a std-1 policy scores 0 (NOTES #22), and on a GPU at 4,096
+# envs the std then grew to 2.7 on the entropy bonus alone in 23 M steps (NOTES #54); at 0.5 it learns.
+INIT_NOISE_STD: dict[str, float] = {"anymal-c-velocity": 0.5}
+
+
 def make_task(task: str, preset: str | None = None) -> TaskConfig:
     """The complete default config of `task` with `preset` (the task's default when None)."""
     if task not in TASKS:
@@ -109,7 +115,8 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
         physics=PhysicsConfig(solver_iterations=spec.solver_iterations),
         hip_action_scale_factor=spec.hip_action_scale_factor,
     )
-    return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward(preset, robot))
+    ppo = PPOConfig(init_noise_std=INIT_NOISE_STD.get(task, PPOConfig.init_noise_std))
+    return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward(preset, robot), ppo=ppo)
 
 
 def build_env(cfg: TaskConfig):
