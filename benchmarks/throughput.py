@@ -71,7 +71,7 @@ import sys
 import tarfile
 import time
 import traceback
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from datetime import UTC, datetime
 from functools import partial
 from importlib import metadata
@@ -392,7 +392,7 @@ def _variant(override: str) -> str:
     return re.sub(r"[^A-Za-z0-9_.]+", "-", f"{key.split('.')[-1]}-{value}").strip("-")
 
 
-def result_path(out: Path, card: str, commit: str, ceiling_only: bool, overrides: list[str] = ()) -> Path:
+def result_path(out: Path, card: str, commit: str, ceiling_only: bool, overrides: Sequence[str] = ()) -> Path:
     """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it,
     and each physics variant to its own file (`-ceiling-joint_limits-false`), so the variants of one
     commit sit side by side."""
