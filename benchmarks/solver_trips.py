@@ -1,4 +1,4 @@
-"""How many Newton iterations does a batch's physics really need? (benchmarks/NOTES.md #47)
+"""How many Newton iterations does a batch's physics really need? (benchmarks/NOTES.md #47, #55)
 
 MJX solves the contacts of a vmapped batch in one while loop, which ends when its slowest env has
 converged or at the iteration cap, so every env pays for the slowest. This rolls a policy with training's
@@ -7,9 +7,11 @@ and replays each sampled control step under every lower cap. An env's need is th
 step matches the cap's bit for bit (a loop that stopped before the cap stops at the same trip under any
 cap above it). Prints, per control step of 4 physics steps, the mean need, the share of envs needing
 the cap, and the share of steps whose slowest env needs the cap (such a batch's loop runs to the cap).
+`--cap line_search_iterations` asks the same of the line search inside each Newton iteration.
 
     python benchmarks/solver_trips.py --num-envs 1024 --noise-std 0.3
     python benchmarks/solver_trips.py --num-envs 4096 --actions zero --steps 40 --fresh
+    python benchmarks/solver_trips.py --actions zero --noise-std 1 --cap line_search_iterations
 """
 
 import argparse
@@ -23,18 +25,26 @@ from aerloco.policy import load_policy
 from aerloco.rl.ppo import deterministic_action
 from aerloco.tasks import TaskConfig, build_env
 
+CAPS = ("solver_iterations", "line_search_iterations")
+
 
 def needs(
-    cfg: TaskConfig, policy, actions: str, noise_std: float, steps: int, seed: int, spread: bool = True
+    cfg: TaskConfig,
+    policy,
+    actions: str,
+    noise_std: float,
+    steps: int,
+    seed: int,
+    spread: bool = True,
+    field: str = "solver_iterations",
 ) -> np.ndarray:
     """Iterations each env's control step needs, [steps // 2, N], sampled over the rollout's second half.
 
     `spread`: episode progress drawn at random, as training starts (some envs time out and reset during
-    the rollout); False starts every env fresh, as the throughput benchmark's ceiling does."""
-    cap = cfg.env.physics.solver_iterations
-    envs = [
-        build_env(apply_overrides(cfg, [f"env.physics.solver_iterations={k}"])) for k in range(1, cap + 1)
-    ]
+    the rollout); False starts every env fresh, as the throughput benchmark's ceiling does. `field`:
+    which of `CAPS` (env.physics) is lowered; the other keeps its configured value."""
+    cap = getattr(cfg.env.physics, field)
+    envs = [build_env(apply_overrides(cfg, [f"env.physics.{field}={k}"])) for k in range(1, cap + 1)]
     step = [jax.jit(e.step) for e in envs]
     env = envs[-1]
     state = jax.jit(env.reset)(jax.random.PRNGKey(seed))
@@ -76,6 +86,7 @@ def main() -> None:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="config override")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--fresh", action="store_true", help="no env resets mid-rollout, as the ceiling's")
+    ap.add_argument("--cap", choices=CAPS, default=CAPS[0], help="the loop whose need is measured")
     args = ap.parse_args()
     for name, low in (("steps", 2), ("num_envs", 1), ("noise_std", 0)):
         if getattr(args, name) < low:
@@ -85,10 +96,10 @@ def main() -> None:
         cfg = apply_overrides(policy.cfg, [*args.set, f"env.num_envs={args.num_envs}"])
     except (OSError, ConfigError) as err:
         ap.error(str(err))
-    cap = cfg.env.physics.solver_iterations
-    need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed, not args.fresh)
+    cap = getattr(cfg.env.physics, args.cap)
+    need = needs(cfg, policy, args.actions, args.noise_std, args.steps, args.seed, not args.fresh, args.cap)
     print(
-        f"{args.actions} + N(0, {args.noise_std}^2), {args.num_envs} envs, "
+        f"{args.cap}: {args.actions} + N(0, {args.noise_std}^2), {args.num_envs} envs, "
         f"{' '.join(args.set) or 'defaults'}{', fresh' if args.fresh else ''}: "
         f"mean need {need.mean():.2f} of cap {cap}, envs at the cap {(need == cap).mean():.3f}, "
         f"steps whose slowest env is at the cap {(need.max(1) == cap).mean():.2f}, "

@@ -20,3 +20,14 @@ def test_a_converged_step_matches_under_a_higher_cap_and_an_unconverged_one_does
     need = needs(cfg, None, "zero", 0.0, 2, 0)
     assert need.shape == (1, 8)
     assert set(need.ravel()) == {1, 2}
+
+
+def test_the_line_search_need_is_read_the_same_way():
+    # N(0, 1) actions (an untrained policy's) from training's resets: with the line search capped at 2,
+    # some envs' steps are bit-identical at 1 and some are not (the replay tells them apart).
+    cfg = apply_overrides(
+        make_task("go2-aer", "seed"), ["env.num_envs=8", "env.physics.line_search_iterations=2"]
+    )
+    need = needs(cfg, None, "zero", 1.0, 2, 0, field="line_search_iterations")
+    assert need.shape == (1, 8)
+    assert set(need.ravel()) == {1, 2}
