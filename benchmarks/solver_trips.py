@@ -64,16 +64,34 @@ def needs(
         action = act(state.obs, jax.random.PRNGKey(seed + 2 + t))
         after = step[-1](state, action)
         if t >= steps // 2:
-            need = np.full(env.num_envs, cap)
-            for k in range(cap - 1, 0, -1):  # from the top: an env matches every cap at or above its need
-                other = step[k - 1](state, action)
-                same = jnp.all(other.data.qpos == after.data.qpos, -1) & jnp.all(
-                    other.data.qvel == after.data.qvel, -1
-                )
-                need = np.where(np.asarray(same), k, need)
-            out.append(need)
+            out.append(replayed_need(step, state, action, after))
         state = after
     return np.stack(out)
+
+
+def _same(a, b) -> np.ndarray:
+    """[N] whether each env's state is bit-identical in `a` and `b`."""
+    return np.asarray(jnp.all(a.data.qpos == b.data.qpos, -1) & jnp.all(a.data.qvel == b.data.qvel, -1))
+
+
+def replayed_need(step: list, state, action: jax.Array, reference) -> np.ndarray:
+    """[N] the smallest cap whose step (`step[k - 1]`) reproduces `reference`, the top cap's.
+
+    XLA's CPU backend now and then returns a call of the top cap whose result differs in its last bits
+    for most of the batch (NOTES #55): no lower cap matches such a reference, so its envs would read as
+    needing the cap. Envs at the cap are therefore replayed against a second call and keep the lower
+    reading; a real need of the cap reads the cap in both."""
+
+    def need_against(ref) -> np.ndarray:
+        need = np.full(np.shape(ref.data.qpos)[0], len(step))
+        for k in range(len(step) - 1, 0, -1):  # from the top: an env matches every cap at or above its need
+            need = np.where(_same(step[k - 1](state, action), ref), k, need)
+        return need
+
+    need = need_against(reference)
+    if (need == len(step)).any():
+        need = np.minimum(need, need_against(step[-1](state, action)))
+    return need
 
 
 def main() -> None:

@@ -31,3 +31,28 @@ def test_the_line_search_need_is_read_the_same_way():
     need = needs(cfg, None, "zero", 1.0, 2, 0, field="line_search_iterations")
     assert need.shape == (1, 8)
     assert set(need.ravel()) == {1, 2}
+
+
+def test_an_odd_call_of_the_top_cap_does_not_read_as_needing_it():
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    from solver_trips import replayed_need
+
+    def result(qvel):
+        return SimpleNamespace(data=SimpleNamespace(qpos=np.zeros((3, 1)), qvel=np.array(qvel)[:, None]))
+
+    # Three caps; env 0 converges at 1, env 1 at 2, env 2 needs all 3 (cap 1 and 2 stop short of it).
+    calls = {"top": 0}
+
+    def top(state, action):
+        calls["top"] += 1
+        return result([0.0, 0.0, 0.0])
+
+    step = [lambda s, a: result([0.0, 1.0, 1.0]), lambda s, a: result([0.0, 0.0, 2.0]), top]
+    assert replayed_need(step, None, None, result([0.0, 0.0, 0.0])).tolist() == [1, 2, 3]
+    # The same batch whose reference call came back off in its last bits for envs 0 and 1: the second
+    # call of the top cap gives back their needs; env 2's cap is real and stays.
+    odd = result([1e-12, 1e-12, 0.0])
+    assert replayed_need(step, None, None, odd).tolist() == [1, 2, 3] and calls["top"] == 2
