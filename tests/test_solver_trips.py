@@ -1,15 +1,18 @@
-"""benchmarks/solver_trips.py: an env's Newton iterations read from replays under lower caps."""
+"""benchmarks/solver_trips.py: Newton or line-search iterations per env, read from replays at lower caps."""
 
 from __future__ import annotations
 
 import sys
 from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
 
 from aerloco.config import apply_overrides  # noqa: E402
 from aerloco.tasks import make_task  # noqa: E402
-from solver_trips import needs  # noqa: E402
+from solver_trips import needs, replayed_need  # noqa: E402
 
 
 def test_a_converged_step_matches_under_a_higher_cap_and_an_unconverged_one_does_not():
@@ -34,12 +37,6 @@ def test_the_line_search_need_is_read_the_same_way():
 
 
 def test_an_odd_call_of_the_top_cap_does_not_read_as_needing_it():
-    from types import SimpleNamespace
-
-    import numpy as np
-
-    from solver_trips import replayed_need
-
     def result(qvel):
         return SimpleNamespace(data=SimpleNamespace(qpos=np.zeros((3, 1)), qvel=np.array(qvel)[:, None]))
 
