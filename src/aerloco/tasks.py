@@ -100,7 +100,7 @@ TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str, str], RewardCon
 
 # Initial action std where PPO's default 1.0 gives nothing to learn from: under the ANYmal C velocity
 # task's floored reward almost every step of a std-1 policy scores 0 (NOTES #22), and on a GPU at 4,096
-# envs the std then grew to 2.7 on the entropy bonus alone in 23 M steps (NOTES #54); at 0.5 it learns.
+# envs the std then grew to 2.7 on the entropy bonus in 23 M steps (NOTES #54); at 0.5 it learns.
 INIT_NOISE_STD: dict[str, float] = {"anymal-c-velocity": 0.5}
 
 
