@@ -17,6 +17,16 @@ def card_name(device_kind: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", kind).strip("-") or "unknown"
 
 
+def variant_suffix(overrides) -> str:
+    """`["env.physics.joint_limits=false"]` -> `-joint_limits-false`: the file-name part of a run's
+    `--set` overrides, so the variants of one commit sit side by side instead of overwriting."""
+    parts = []
+    for override in overrides:
+        key, _, value = override.partition("=")
+        parts.append(re.sub(r"[^A-Za-z0-9_.]+", "-", f"{key.split('.')[-1]}-{value}").strip("-"))
+    return "".join("-" + part for part in parts)
+
+
 def write_json(path: Path, doc: dict) -> None:
     """Writes `doc` through a temporary file and a rename, so an interrupted run leaves the old file."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -31,6 +31,8 @@ Rows of an existing file of the same setup (card, jax version, task, preset, ove
 ceiling steps) for other env counts are kept, so the sizes can be measured in separate invocations.
 `--ceiling-only` times the env step alone (zero and noise actions), for physics variants such as
 `--set env.physics.solver_iterations=3`, and writes `<card>-<commit>-ceiling.json` beside the full run's.
+A run with `--set` overrides names them in its file (`<card>-<commit>-joint_limits-false.json`), so it
+never replaces the default's.
 
 On one H100/H200 (aerloco importable, e.g. `PYTHONPATH=src`; MENAGERIE_ROOT set; rsl-rl-lib carried as
 wheels, see below; `--commit` where the copy of the tree has no .git):
@@ -65,7 +67,6 @@ import contextlib
 import dataclasses
 import io
 import json
-import re
 import subprocess
 import sys
 import tarfile
@@ -85,7 +86,7 @@ from aerloco.config import ConfigError, apply_overrides, to_dict
 from aerloco.rl import ppo, sharding
 from aerloco.runner import portable_argv
 from aerloco.tasks import TaskConfig, build_env, make_task
-from result_files import card_name, write_json
+from result_files import card_name, variant_suffix, write_json
 
 REPO = Path(__file__).resolve().parents[1]
 GB = 1e9
@@ -386,19 +387,11 @@ def earlier_runs(path: Path, result: dict, num_envs: list[int]) -> list[dict]:
     return [run for run in old.get("runs", []) if run.get("num_envs") not in num_envs]
 
 
-def _variant(override: str) -> str:
-    """`env.physics.joint_limits=false` -> `joint_limits-false`: a file-name part for a --set."""
-    key, _, value = override.partition("=")
-    return re.sub(r"[^A-Za-z0-9_.]+", "-", f"{key.split('.')[-1]}-{value}").strip("-")
-
-
 def result_path(out: Path, card: str, commit: str, ceiling_only: bool, overrides: Sequence[str] = ()) -> Path:
     """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it,
-    and each physics variant to its own file (`-ceiling-joint_limits-false`), so the variants of one
-    commit sit side by side."""
-    if not ceiling_only:
-        return out / f"{card}-{commit}.json"
-    return out / f"{card}-{commit}-ceiling{''.join('-' + _variant(o) for o in overrides)}.json"
+    and each physics variant to its own file (`-ceiling-joint_limits-false`, `-joint_limits-false`),
+    so the variants of one commit sit side by side."""
+    return out / f"{card}-{commit}{'-ceiling' if ceiling_only else ''}{variant_suffix(overrides)}.json"
 
 
 def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:

@@ -14,7 +14,8 @@ shorter one is not resumed into a longer one, so every `wall_s` is what that com
 the recorded `run.time_limit_s` of `run.json` (counted from the first iteration, compile included;
 start-up was not timed), reported as `time_limit_s` with `wall_s` null.
 
-Output: `<out>/<card>-<commit>-time-to-policy.json`, with top-level `card`, `commit` and `runs`: a list of
+Output: `<out>/<card>-<commit>-time-to-policy.json` (with `--set` overrides named in it, as
+`-time-to-policy-joint_limits-false.json`), with top-level `card`, `commit` and `runs`: a list of
 `{folder, argv (the train arguments), card, commit, time_limit_s, wall_s, iterations, env_steps, check_s,
 check: {speeds_mps, threshold_mps, tracking_error_mps, survival, passed}}`. Card and commit come from
 the trained run's `run.json` (its device and git commit), so a CPU check of a GPU run keeps the GPU's
@@ -39,7 +40,7 @@ import sys
 import time
 from pathlib import Path
 
-from result_files import card_name, write_json
+from result_files import card_name, variant_suffix, write_json
 
 CHECK_SPEEDS_MPS = (0.5, 1.0, 1.5, 2.0)
 CHECK_THRESHOLD_MPS = 0.15
@@ -126,9 +127,9 @@ def run_entry(folder: Path, wall_s: float | None, check_result: dict, check_s: f
     }
 
 
-def write(out: Path, runs: list[dict]) -> Path:
+def write(out: Path, runs: list[dict], overrides: list[str]) -> Path:
     card, commit = runs[0]["card"], runs[0]["commit"]
-    path = out / f"{card}-{commit}-time-to-policy.json"
+    path = out / f"{card}-{commit}-time-to-policy{variant_suffix(overrides)}.json"
     write_json(path, {"card": card, "commit": commit, "runs": runs})
     return path
 
@@ -170,7 +171,7 @@ def main(argv: list[str] | None = None) -> list[dict]:
         print(f"time limit {limit:g} s: wall {wall_s:.0f} s, check passed: {result['passed']}", flush=True)
         if result["passed"] and not args.all:
             break
-    path = write(args.out, runs)
+    path = write(args.out, runs, args.set)
     print(f"wrote {path}")
     return runs
 

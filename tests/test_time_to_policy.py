@@ -93,6 +93,15 @@ def test_all_runs_every_limit(fake, tmp_path):
     assert [r["check"]["passed"] for r in runs] == [True, True]
 
 
+def test_a_physics_variant_is_passed_to_train_and_named_in_its_file(fake, tmp_path):
+    variant = "env.physics.joint_limits=false"
+    args = ["--time-limits", "180", "--set", variant, "--aerloco", fake, "--logdir", str(tmp_path)]
+    (run,) = main([*args, "--out", str(tmp_path / "out")])
+    assert run["argv"][-4:] == ["--set", variant, "--set", "run.time_limit_s=180"]
+    written = [p.name for p in (tmp_path / "out").iterdir()]
+    assert written == ["h100-abc1234-time-to-policy-joint_limits-false.json"]
+
+
 def test_from_run_checks_a_folder_and_reports_its_recorded_limit(fake, tmp_path):
     main(
         [
