@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -50,8 +51,8 @@ def parse_video_size(text: str) -> tuple[int, int]:
 
 
 def _positive(name: str, value: float) -> None:
-    if value <= 0:
-        raise ConfigError(f"{name} must be > 0, got {value}")
+    if not 0 < value < math.inf:  # also refuses NaN, which compares false both ways
+        raise ConfigError(f"{name} must be > 0 and finite, got {value}")
 
 
 class Evaluation(NamedTuple):
@@ -165,8 +166,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     speeds = parse_speeds(args.speeds)
     _positive("--num-envs", args.num_envs)
     _positive("--duration", args.duration)
-    if args.warmup < 0:
-        raise ConfigError(f"--warmup must be >= 0 s, got {args.warmup}")
+    if not 0 <= args.warmup < math.inf:
+        raise ConfigError(f"--warmup must be >= 0 s and finite, got {args.warmup}")
     if args.check_tracking is not None:
         _positive("--check-tracking", args.check_tracking)
     if args.warmup >= args.duration:
