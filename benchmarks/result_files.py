@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import re
+from collections.abc import Iterable
 from pathlib import Path
 
 
@@ -17,7 +18,7 @@ def card_name(device_kind: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", kind).strip("-") or "unknown"
 
 
-def variant_suffix(overrides) -> str:
+def variant_suffix(overrides: Iterable[str]) -> str:
     """`["env.physics.joint_limits=false"]` -> `-joint_limits-false`: the file-name part of a run's
     `--set` overrides, so the variants of one commit sit side by side instead of overwriting."""
     parts = []
