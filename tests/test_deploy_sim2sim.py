@@ -228,7 +228,13 @@ def test_cli_sim2sim(export_dir, tmp_path, capsys):
     for argv, message in (
         (["sim2sim", str(tmp_path), "--speeds", "0.5"], "lacks policy.onnx and policy.json"),
         (["sim2sim", str(export_dir), "--speeds", "fast"], "--speeds 'fast'"),
-        (["sim2sim", str(export_dir), "--duration", "1", "--warmup", "2"], "--warmup 2.0"),
+        (
+            ["sim2sim", str(export_dir), "--duration", "1", "--warmup", "2"],
+            "--warmup 2.0 must be shorter than --duration 1.0",
+        ),
+        # The same window check as eval's, in its words (cli_eval.check_rollout_window).
+        (["sim2sim", str(export_dir), "--duration", "nan"], "--duration must be > 0 and finite, got nan"),
+        (["sim2sim", str(export_dir), "--warmup", "inf"], "--warmup must be >= 0 s and finite, got inf"),
         (
             ["sim2sim", str(export_dir), "--physics-dt", "0.003", "--duration", "0.1", "--warmup", "0"],
             "--physics-dt",

@@ -55,6 +55,17 @@ def _positive(name: str, value: float) -> None:
         raise ConfigError(f"{name} must be > 0 and finite, got {value}")
 
 
+def check_rollout_window(duration_s: float, warmup_s: float) -> None:
+    """Refuses a rollout length or a warm-up that is not a finite span, or a warm-up as long as the run.
+
+    Shared by `eval` and `sim2sim` so both commands refuse the same values in the same words."""
+    _positive("--duration", duration_s)
+    if not 0 <= warmup_s < math.inf:
+        raise ConfigError(f"--warmup must be >= 0 s and finite, got {warmup_s}")
+    if warmup_s >= duration_s:
+        raise ConfigError(f"--warmup {warmup_s} must be shorter than --duration {duration_s}")
+
+
 class Evaluation(NamedTuple):
     name: str
     results: list  # [SpeedResult], one per speed
@@ -165,13 +176,9 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     speeds = parse_speeds(args.speeds)
     _positive("--num-envs", args.num_envs)
-    _positive("--duration", args.duration)
-    if not 0 <= args.warmup < math.inf:
-        raise ConfigError(f"--warmup must be >= 0 s and finite, got {args.warmup}")
+    check_rollout_window(args.duration, args.warmup)
     if args.check_tracking is not None:
         _positive("--check-tracking", args.check_tracking)
-    if args.warmup >= args.duration:
-        raise ConfigError(f"--warmup {args.warmup} must be shorter than --duration {args.duration}")
     video_size = parse_video_size(args.video_size)
     overrides = tuple(getattr(args, "set", ()))  # demo reuses this command without these options
     reward_of = getattr(args, "reward_of", None)

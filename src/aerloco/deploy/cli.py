@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 import argparse
-import math
 from pathlib import Path
 
 from aerloco.config import ConfigError
@@ -83,6 +82,7 @@ def _read_rows(path: Path) -> list[dict]:
 
 
 def _check_sim2sim_args(args: argparse.Namespace) -> None:
+    from aerloco.cli_eval import check_rollout_window
     from aerloco.deploy.manifest import MANIFEST_FILE, ONNX_FILE, load_manifest
     from aerloco.deploy.sim2sim import sim_timing
 
@@ -92,10 +92,7 @@ def _check_sim2sim_args(args: argparse.Namespace) -> None:
         raise ConfigError(
             f"{folder} lacks {' and '.join(missing)}; pass a folder written by `aerloco export RUN --out DIR`"
         )
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise ConfigError(f"--duration {args.duration} must be a number of seconds > 0")
-    if not (math.isfinite(args.warmup) and 0 <= args.warmup < args.duration):
-        raise ConfigError(f"--warmup {args.warmup} must be >= 0 and shorter than --duration {args.duration}")
+    check_rollout_window(args.duration, args.warmup)
     if args.physics_dt is not None:
         manifest = load_manifest(folder / MANIFEST_FILE)
         try:
