@@ -85,10 +85,11 @@ def test_eval_tracking_check_fails_for_an_untrained_policy(policy_dir, tmp_path,
 def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     out = tmp_path / "e"
     argv = short_eval(policy_dir)
-    assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=3"]) == 0
+    # 5: neither the Go2's 3 nor MuJoCo's 6, so only an applied override can give it.
+    assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=5"]) == 0
     meta = json.loads((out / "results.json").read_text())["meta"]
-    assert meta["overrides"] == ["env.physics.line_search_iterations=3"]
-    assert meta["physics"]["line_search_iterations"] == 3 and meta["physics"]["solver_iterations"] == 4
+    assert meta["overrides"] == ["env.physics.line_search_iterations=5"]
+    assert meta["physics"]["line_search_iterations"] == 5 and meta["physics"]["solver_iterations"] == 4
     assert meta["physics"]["kp_nm_per_rad"] is None  # the robot's gains, not replaced
     assert meta["reward_of"] == "go2-aer:seed"  # the test policy's own task
     bad = tmp_path / "bad"

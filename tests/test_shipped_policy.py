@@ -28,7 +28,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go1-aer-hip-half": 0.031,  # the go1-aer task's default halved hips, from scratch
     "go1-velocity": 0.046,
     "anymal-c-aer": 0.041,  # evaluated at 8 Newton iterations (trained at 4)
-    "anymal-c-velocity": 0.044,
+    "anymal-c-velocity": 0.033,  # 43 M steps on the GPU at the task's std 0.5
 }
 SHIPPED = sorted(p.name for p in POLICIES.iterdir() if (p / "policy.npz").is_file())
 

@@ -60,6 +60,18 @@ def test_each_task_simulates_with_its_robots_newton_iterations():
     assert build_model(ROBOTS[cfg.robot], cfg.env.physics).mj_model.opt.iterations == 4
 
 
+def test_go2_tasks_line_search_three_steps_and_shipped_configs_keep_six():
+    steps = {task: make_task(task).env.physics.line_search_iterations for task in TASKS}
+    # 3 only where a policy trained with it was checked against one at MuJoCo's 6 (NOTES #58).
+    assert steps == {
+        "go2-aer": 3, "go2-velocity": 3, "go1-aer": 6, "go1-velocity": 6,
+        "anymal-c-aer": 6, "anymal-c-velocity": 6,
+    }  # fmt: skip
+    assert build_model(ROBOTS["go2"], make_task("go2-aer").env.physics).mj_model.opt.ls_iterations == 3
+    # Trained before the change, the shipped policy is evaluated in the physics it was trained in.
+    assert load_config(POLICIES / "go2-aer-seed" / "config.yaml").env.physics.line_search_iterations == 6
+
+
 def test_go1_tasks_halve_the_hip_action_scale_and_older_configs_keep_one():
     factors = {task: make_task(task).env.hip_action_scale_factor for task in TASKS}
     assert factors == {

@@ -2,17 +2,27 @@ task: anymal-c-velocity
 preset: plain
 robot: anymal-c
 env:
-  num_envs: 512
+  num_envs: 4096
   episode_length_s: 20.0
   decimation: 4
+  hip_action_scale_factor: 1.0
   physics:
     timestep_s: 0.005
+    solver: newton
     solver_iterations: 8
     line_search_iterations: 6
+    solver_tolerance: null
     foot_condim: 3
+    joint_limits: true
     cone: pyramidal
     joint_damping_nm_s_per_rad: null
     joint_frictionloss_nm: null
+    joint_armature_kg_m2: null
+    actuator_lag_s: 0.0
+    kp_nm_per_rad: null
+    kd_nm_s_per_rad: null
+    foot_solimp: null
+    foot_solref: null
   commands:
     resample_time_s: 10.0
     lin_vel_x_mps:
@@ -44,6 +54,9 @@ env:
     gravity: 0.05
     joint_pos_rad: 0.01
     joint_vel_radps: 1.5
+  observations:
+    base_lin_vel: true
+    history_steps: 1
   randomization:
     friction:
     - 0.6
@@ -60,6 +73,8 @@ env:
     push_enabled: false
     push_interval_s: 12.0
     push_vel_mps: 0.5
+    joint_damping_nm_s_per_rad: null
+    joint_frictionloss_nm: null
   foot_contact_height_m: 0.003
   body_contact_height_m: 0.0
 reward:
@@ -81,6 +96,12 @@ reward:
   energy_sigma_ang: 500.0
   energy_clip_lin_mps: 0.2
   energy_clip_ang_radps: 0.2
+  energy_joule_w_per_nm2: 0.0
+  energy_power_filter_s: 0.0
+  energy_fixed_sigma_w: 300.0
+  energy_alpha_slope_mps: 0.3295
+  energy_alpha_offset: 0.6791
+  energy_alpha_clip_mps: 0.1
   soft_joint_limit_factor: 1.0
   clip_negative_total: true
 ppo:
@@ -117,4 +138,5 @@ run:
   save_interval: 100
   keep_last: 3
   log_interval: 10
-  time_limit_s: 6000.0
+  time_limit_s: 180.0
+  random_initial_episode_progress: true

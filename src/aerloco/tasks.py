@@ -112,7 +112,9 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
     preset = preset or default
     spec = ROBOTS[robot]
     env = EnvConfig(
-        physics=PhysicsConfig(solver_iterations=spec.solver_iterations),
+        physics=PhysicsConfig(
+            solver_iterations=spec.solver_iterations, line_search_iterations=spec.line_search_iterations
+        ),
         hip_action_scale_factor=spec.hip_action_scale_factor,
     )
     ppo = PPOConfig(init_noise_std=INIT_NOISE_STD.get(task, PPOConfig.init_noise_std))

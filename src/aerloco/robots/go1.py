@@ -15,4 +15,5 @@ GO1 = dataclasses.replace(
     kp_nm_per_rad=20.0,
     hip_action_scale_factor=0.5,
     head_min_x_m=float("inf"),  # Menagerie's Go1 trunk has no separate head geoms
+    line_search_iterations=6,  # the Go2's 3 was checked on the Go2 alone (benchmarks/NOTES.md #58)
 )

@@ -126,6 +126,9 @@ class RobotSpec:
     joint_frictionloss_nm: float = 0.0
     # Newton iterations the robot's tasks simulate with: enough for its foot contacts to converge.
     solver_iterations: int = 4
+    # Line-search steps per Newton iteration its tasks simulate with; MuJoCo's default 6 unless a policy
+    # trained with fewer was checked against one trained with 6.
+    line_search_iterations: int = 6
     # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
     undesired_contact_bodies: tuple[str, ...] = ()
     # Base collision geoms whose centre lies forward of this x (m, base frame) form the head: an
