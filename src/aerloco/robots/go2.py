@@ -19,7 +19,7 @@ GO2 = RobotSpec(
     action_scale_rad=0.25,
     undesired_contact_bodies=(r"_hip$", r"_thigh$", r"_calf$"),
     head_min_x_m=0.2,  # the cylinder and sphere at x = 0.285 / 0.293 m are the head
-    # 3 trains 6 % faster (16 % in the benchmark's first iterations) and learns the same per iteration;
-    # its policy tracks and steps like an equal run's at 6 (benchmarks/NOTES.md #58).
+    # 3 trains 6 % faster (the throughput benchmark's 16 % is mostly timing noise) and learns the same
+    # per iteration; its policy tracks and steps like an equal run's at 6 (benchmarks/NOTES.md #58).
     line_search_iterations=3,
 )
