@@ -32,7 +32,9 @@ ceiling steps) for other env counts are kept, so the sizes can be measured in se
 `--ceiling-only` times the env step alone (zero and noise actions), for physics variants such as
 `--set env.physics.solver_iterations=3`, and writes `<card>-<commit>-ceiling.json` beside the full run's.
 A run with `--set` overrides names them in its file (`<card>-<commit>-joint_limits-false.json`), so it
-never replaces the default's.
+never replaces the default's. `--fixed-solver-loop` (a probe, `benchmarks/solver_loop.py`) runs MJX's
+Newton loop as a scan of its cap, and `--tag NAME` names a run under other `XLA_FLAGS`; both go into
+the file name after the overrides.
 
 On one H100/H200 (aerloco importable, e.g. `PYTHONPATH=src`; MENAGERIE_ROOT set; rsl-rl-lib carried as
 wheels, see below; `--commit` where the copy of the tree has no .git):
@@ -67,6 +69,7 @@ import contextlib
 import dataclasses
 import io
 import json
+import re
 import subprocess
 import sys
 import tarfile
@@ -387,11 +390,19 @@ def earlier_runs(path: Path, result: dict, num_envs: list[int]) -> list[dict]:
     return [run for run in old.get("runs", []) if run.get("num_envs") not in num_envs]
 
 
-def result_path(out: Path, card: str, commit: str, ceiling_only: bool, overrides: Sequence[str] = ()) -> Path:
+def result_path(
+    out: Path,
+    card: str,
+    commit: str,
+    ceiling_only: bool,
+    overrides: Sequence[str] = (),
+    tags: Sequence[str] = (),
+) -> Path:
     """`<card>-<commit>.json`; a `--ceiling-only` run writes beside it (`-ceiling`), never over it,
-    and each physics variant to its own file (`-ceiling-joint_limits-false`, `-joint_limits-false`),
-    so the variants of one commit sit side by side."""
-    return out / f"{card}-{commit}{'-ceiling' if ceiling_only else ''}{variant_suffix(overrides)}.json"
+    and each physics variant to its own file (`-ceiling-joint_limits-false`, `-joint_limits-false`,
+    then any `tags`: `-fixed-solver-loop`), so the variants of one commit sit side by side."""
+    suffix = variant_suffix(overrides) + "".join(f"-{tag}" for tag in tags)
+    return out / f"{card}-{commit}{'-ceiling' if ceiling_only else ''}{suffix}.json"
 
 
 def write_result(path: Path, result: dict, earlier: list[dict]) -> dict:
@@ -424,9 +435,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--ceiling-steps", type=int, default=100, help="env steps in the scanned ceiling jit")
     p.add_argument("--ceiling-repeats", type=int, default=3, help="timed calls of the ceiling jit")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--fixed-solver-loop",
+        action="store_true",
+        help="probe: MJX's Newton loop as a scan of its cap (benchmarks/solver_loop.py)",
+    )
+    p.add_argument(
+        "--tag", default="", help="appended to the file name, e.g. the XLA_FLAGS variant it ran under"
+    )
     p.add_argument("--commit", help="commit to name the results by (default: git rev-parse --short HEAD)")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results", help="folder of the JSON")
     args = p.parse_args(argv)
+    if args.tag and not re.fullmatch(r"[A-Za-z0-9_.-]+", args.tag):
+        p.error(f"--tag {args.tag!r}: letters, digits, '_', '.' and '-' only (it names a file)")
     for name in ("iterations", "ceiling_steps", "ceiling_repeats"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} must be >= 1")
@@ -476,12 +497,19 @@ def main(argv: list[str] | None = None) -> dict:
         "ceiling_steps": args.ceiling_steps,
         "ceiling_repeats": args.ceiling_repeats,
         "ceiling_only": args.ceiling_only,
+        "fixed_solver_loop": args.fixed_solver_loop,
+        "tag": args.tag,
         "env": {k: os.environ.get(k) for k in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_FLAGS")},
         "jax_compilation_cache_dir": jax.config.jax_compilation_cache_dir,
         "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
         "runs": [],
     }
-    path = result_path(args.out, result["card"], commit, args.ceiling_only, args.set)
+    probe = (["fixed-solver-loop"] if args.fixed_solver_loop else []) + ([args.tag] if args.tag else [])
+    path = result_path(args.out, result["card"], commit, args.ceiling_only, args.set, probe)
+    if args.fixed_solver_loop:
+        from solver_loop import fixed_trip_solver
+
+        fixed_trip_solver(task_config(args, args.num_envs[0]).env.physics.solver_iterations)
     earlier = earlier_runs(path, result, args.num_envs)
     merged = result
     for num_envs in args.num_envs:

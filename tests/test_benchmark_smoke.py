@@ -64,6 +64,9 @@ def test_a_ceiling_only_run_never_overwrites_the_full_result():
     # A full run with a physics variant must not replace the default's file either.
     full_variant = result_path(out, "h100", "1a2b3c4", False, variants[:1])
     assert full_variant == out / "h100-1a2b3c4-joint_limits-false.json"
+    # Probes and `--tag` (an XLA_FLAGS variant, say) come after the overrides.
+    tagged = result_path(out, "h100", "1a2b3c4", True, variants[:1], ["fixed-solver-loop", "cmdbuf-off"])
+    assert tagged == out / "h100-1a2b3c4-ceiling-joint_limits-false-fixed-solver-loop-cmdbuf-off.json"
 
 
 def test_adapter_step_matches_env_step(env):
