@@ -29,6 +29,8 @@ MEASURED_ERROR_AT_1_MPS = {
     "go1-velocity": 0.046,
     "anymal-c-aer": 0.041,  # evaluated at 8 Newton iterations (trained at 4)
     "anymal-c-velocity": 0.033,  # 43 M steps on the GPU at the task's std 0.5
+    "anymal-c-aer-slip": 0.032,  # both ANYmal tasks trained with feet_slip_l2 -0.25 (NOTES #63)
+    "anymal-c-velocity-slip": 0.055,
 }
 SHIPPED = sorted(p.name for p in POLICIES.iterdir() if (p / "policy.npz").is_file())
 
