@@ -15,12 +15,18 @@ from aerloco.tasks import make_task  # noqa: E402
 from solver_trips import needs, replayed_need  # noqa: E402
 
 
+def _capped():
+    """8 Go2 envs at 2 Newton iterations of 2 line-search steps: each test below lowers one of the two
+    caps to 1, and both replay against this top cap's step, compiled once for both."""
+    caps = ["env.num_envs=8", "env.physics.solver_iterations=2", "env.physics.line_search_iterations=2"]
+    return apply_overrides(make_task("go2-aer", "seed"), caps)
+
+
 def test_a_converged_step_matches_under_a_higher_cap_and_an_unconverged_one_does_not():
     # Zero actions from training's resets (joints offset, bodies moving up to 0.2 m/s): at 1,024 envs
     # 94 % of such steps converge in one Newton step and 6 % need two (NOTES #47). An env reads 1 only if
     # its step under cap 1 is bit-identical to the one under cap 2, and 2 only if a lower cap is told apart.
-    cfg = apply_overrides(make_task("go2-aer", "seed"), ["env.num_envs=8", "env.physics.solver_iterations=2"])
-    need = needs(cfg, None, "zero", 0.0, 2, 0)
+    need = needs(_capped(), None, "zero", 0.0, 2, 0)
     assert need.shape == (1, 8)
     assert set(need.ravel()) == {1, 2}
 
@@ -28,10 +34,7 @@ def test_a_converged_step_matches_under_a_higher_cap_and_an_unconverged_one_does
 def test_the_line_search_need_is_read_the_same_way():
     # N(0, 1) actions (an untrained policy's) from training's resets: with the line search capped at 2,
     # some envs' steps are bit-identical at 1 and some are not (the replay tells them apart).
-    cfg = apply_overrides(
-        make_task("go2-aer", "seed"), ["env.num_envs=8", "env.physics.line_search_iterations=2"]
-    )
-    need = needs(cfg, None, "zero", 1.0, 2, 0, field="line_search_iterations")
+    need = needs(_capped(), None, "zero", 1.0, 2, 0, field="line_search_iterations")
     assert need.shape == (1, 8)
     assert set(need.ravel()) == {1, 2}
 
