@@ -10,7 +10,7 @@ predicate needs reading back. For a batch that runs to the cap, as every moving 
 is the same and only the round trips differ; a batch that would stop early pays the extra trips.
 
 This replaces the solver module's reference to `jax` for the whole process: measurement only, never
-imported by the package. `fixed_trip_solver(4)` before any env is built.
+imported by the package. Call `fixed_trip_solver(4)` before any env is built or stepped.
 """
 
 from __future__ import annotations
