@@ -1,8 +1,9 @@
 """XLA's cost analysis of one training iteration, fused and in its two halves (NOTES #62).
 
-Compiles, without running, `ppo.make_train_iteration` and the benchmark's split (`ppo.collect_batch`,
-then `ppo.ppo_update`) for `--num-envs` envs on the default device, and prints each program's flops and
-bytes accessed as XLA counts them (each loop body once, so the figures compare programs, not runs).
+Compiles, without running, `ppo.make_train_iteration` and the throughput benchmark's split
+(`throughput.split_halves`: `ppo.collect_batch`, then `ppo.ppo_update`) for `--num-envs` envs on the
+default device, and prints each program's flops and bytes accessed as XLA counts them (each loop body
+once, so the figures compare programs, not runs).
 On 2 CPU cores at 4,096 envs: about a minute.
 
     python benchmarks/iteration_cost.py --num-envs 4096
@@ -15,8 +16,9 @@ import argparse
 import jax
 
 from aerloco.config import apply_overrides
-from aerloco.rl import ppo, sharding
+from aerloco.rl import ppo
 from aerloco.tasks import build_env, make_task
+from throughput import split_halves
 
 
 def cost(compiled) -> dict[str, float]:
@@ -34,21 +36,14 @@ def main() -> None:
     cfg = apply_overrides(make_task(args.task, args.preset), [f"env.num_envs={args.num_envs}"])
     env = build_env(cfg)
     device = jax.devices()[0]
-    mesh = sharding.env_mesh([device])
     state = jax.eval_shape(lambda k: ppo.init_train_state(env, cfg.ppo, k), jax.random.PRNGKey(0))
     key = jax.random.PRNGKey(1)
-
-    def collect(st, k):
-        return ppo.collect_batch(env, cfg.ppo, st, k, mesh)[4]
-
-    def update(st, batch, k):
-        return ppo.ppo_update(st.params, st.opt_state, st.learning_rate, batch, k, cfg.ppo, mesh)
-
+    collect, update = split_halves(env, cfg, device)
     batch = jax.eval_shape(collect, state, key)
     programs = {
         "fused": ppo.make_train_iteration(env, cfg.ppo, devices=[device]).lower(state),
-        "collect": jax.jit(collect).lower(state, key),
-        "update": jax.jit(update).lower(state, batch, key),
+        "collect": collect.lower(state, key),
+        "update": update.lower(state, batch, key),
     }
     for name, lowered in programs.items():
         print(name, {k: f"{v:.4g}" for k, v in cost(lowered.compile()).items()}, flush=True)

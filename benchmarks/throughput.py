@@ -224,6 +224,17 @@ def bench_train(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, 
     }
 
 
+def split_halves(env: Any, cfg: TaskConfig, device: jax.Device) -> tuple[Callable, Callable]:
+    """The training iteration's halves, jitted apart: `collect(state, key) -> batch` (rollout + GAE) and
+    `update(state, batch, key)` (the PPO epochs on that batch)."""
+    mesh = sharding.env_mesh([device])
+    collect = jax.jit(lambda st, k: ppo.collect_batch(env, cfg.ppo, st, k, mesh)[4])
+    update = jax.jit(
+        lambda st, b, k: ppo.ppo_update(st.params, st.opt_state, st.learning_rate, b, k, cfg.ppo, mesh)
+    )
+    return collect, update
+
+
 def bench_split(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, seed: int) -> dict:
     """Where an iteration's time goes: its two halves jitted apart, each timed over `iterations` calls.
 
@@ -231,12 +242,8 @@ def bench_split(env: Any, cfg: TaskConfig, device: jax.Device, iterations: int, 
     epochs x minibatches of `ppo.ppo_update` on that batch. Their sum exceeds the fused iteration by
     what fusing saves (one dispatch, the batch kept on chip).
     """
-    mesh = sharding.env_mesh([device])
     state = _fresh_state(env, cfg, device, seed)
-    collect = jax.jit(lambda st, k: ppo.collect_batch(env, cfg.ppo, st, k, mesh)[4])
-    update = jax.jit(
-        lambda st, b, k: ppo.ppo_update(st.params, st.opt_state, st.learning_rate, b, k, cfg.ppo, mesh)
-    )
+    collect, update = split_halves(env, cfg, device)
     key = jax.random.PRNGKey(seed + 1)
     batch = jax.block_until_ready(collect(state, key))  # compile + warm-up
     jax.block_until_ready(update(state, batch, key))
@@ -473,7 +480,7 @@ def bench_training(
 def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     try:
-        task_config(args, args.num_envs[0])  # fail on a bad --set before any compilation
+        first = task_config(args, args.num_envs[0])  # fail on a bad --set before any compilation
     except ConfigError as err:
         raise SystemExit(f"error: {err}") from None
     device = jax.devices()[0]
@@ -501,7 +508,7 @@ def main(argv: list[str] | None = None) -> dict:
         "tag": args.tag,
         "env": {k: os.environ.get(k) for k in ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_FLAGS")},
         "jax_compilation_cache_dir": jax.config.jax_compilation_cache_dir,
-        "ppo": to_dict(task_config(args, args.num_envs[0]).ppo),
+        "ppo": to_dict(first.ppo),
         "runs": [],
     }
     probe = (["fixed-solver-loop"] if args.fixed_solver_loop else []) + ([args.tag] if args.tag else [])
@@ -509,7 +516,7 @@ def main(argv: list[str] | None = None) -> dict:
     if args.fixed_solver_loop:
         from solver_loop import fixed_trip_solver
 
-        fixed_trip_solver(task_config(args, args.num_envs[0]).env.physics.solver_iterations)
+        fixed_trip_solver(first.env.physics.solver_iterations)
     earlier = earlier_runs(path, result, args.num_envs)
     merged = result
     for num_envs in args.num_envs:
