@@ -21,12 +21,12 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-seed-joints-rand": 0.009,  # fine-tuned with randomised joint damping, in damping-0 physics
     "go2-aer-seed-hip-half": 0.017,  # from scratch with the hip actions halved, 58 M steps
     "go2-aer-seed-slow-share": 0.017,  # from scratch with 30 % slow straight commands, 60 M steps
-    "go2-velocity": 0.028,
-    "go2-velocity-energy-1e-3": 0.028,
-    "go2-velocity-energy-5e-3": 0.036,
-    "go1-aer": 0.016,
+    "go2-velocity": 0.028,  # continued to 165 M steps (README, training runs)
+    "go2-velocity-energy-1e-3": 0.031,
+    "go2-velocity-energy-5e-3": 0.034,
+    "go1-aer": 0.022,  # continued to 59 M steps
     "go1-aer-hip-half": 0.031,  # the go1-aer task's default halved hips, from scratch
-    "go1-velocity": 0.046,
+    "go1-velocity": 0.028,
     "anymal-c-aer": 0.041,  # evaluated at 8 Newton iterations (trained at 4)
     "anymal-c-velocity": 0.033,  # 43 M steps on the GPU at the task's std 0.5
     "anymal-c-aer-slip": 0.032,  # both ANYmal tasks trained with feet_slip_l2 -0.25 (NOTES #63)

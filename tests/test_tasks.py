@@ -72,14 +72,19 @@ def test_go2_tasks_line_search_three_steps_and_shipped_configs_keep_six():
     assert load_config(POLICIES / "go2-aer-seed" / "config.yaml").env.physics.line_search_iterations == 6
 
 
-def test_go1_tasks_halve_the_hip_action_scale_and_older_configs_keep_one():
+def test_go1_tasks_halve_the_hip_action_scale_and_older_configs_keep_one(tmp_path):
     factors = {task: make_task(task).env.hip_action_scale_factor for task in TASKS}
     assert factors == {
         "go2-aer": 1.0, "go2-velocity": 1.0, "go1-aer": 0.5, "go1-velocity": 0.5,
         "anymal-c-aer": 1.0, "anymal-c-velocity": 1.0,
     }  # fmt: skip
-    # The shipped Go1 policies were trained before the field existed, at one scale for every joint.
-    assert load_config(POLICIES / "go1-aer" / "config.yaml").env.hip_action_scale_factor == 1.0
+    # A config written before the field existed trained every joint at one scale (the first shipped Go1
+    # pair did): it loads as 1.0, not as the Go1 task's 0.5.
+    halved = (POLICIES / "go1-aer-hip-half" / "config.yaml").read_text()
+    older = tmp_path / "config.yaml"
+    older.write_text(halved.replace("  hip_action_scale_factor: 0.5\n", ""))
+    assert "hip_action_scale_factor" not in older.read_text()
+    assert load_config(older).env.hip_action_scale_factor == 1.0
 
 
 def test_each_robot_gets_its_own_isaac_lab_velocity_weights():

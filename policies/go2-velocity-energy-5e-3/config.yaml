@@ -5,19 +5,29 @@ env:
   num_envs: 4096
   episode_length_s: 20.0
   decimation: 4
+  hip_action_scale_factor: 1.0
   physics:
     timestep_s: 0.005
+    solver: newton
     solver_iterations: 4
     line_search_iterations: 6
+    solver_tolerance: null
     foot_condim: 3
+    joint_limits: true
     cone: pyramidal
     joint_damping_nm_s_per_rad: null
     joint_frictionloss_nm: null
+    joint_armature_kg_m2: null
+    actuator_lag_s: 0.0
+    kp_nm_per_rad: null
+    kd_nm_s_per_rad: null
+    foot_solimp: null
+    foot_solref: null
   commands:
     resample_time_s: 10.0
     lin_vel_x_mps:
     - -1.0
-    - 1.0
+    - 2.0
     lin_vel_y_mps:
     - -1.0
     - 1.0
@@ -25,6 +35,8 @@ env:
     - -1.0
     - 1.0
     standing_fraction: 0.02
+    slow_forward_fraction: 0.0
+    slow_forward_max_mps: 1.0
   curriculum:
     enabled: true
     step_mps: 0.1
@@ -42,6 +54,9 @@ env:
     gravity: 0.05
     joint_pos_rad: 0.01
     joint_vel_radps: 1.5
+  observations:
+    base_lin_vel: true
+    history_steps: 1
   randomization:
     friction:
     - 0.6
@@ -58,6 +73,8 @@ env:
     push_enabled: false
     push_interval_s: 12.0
     push_vel_mps: 0.5
+    joint_damping_nm_s_per_rad: null
+    joint_frictionloss_nm: null
   foot_contact_height_m: 0.003
   body_contact_height_m: 0.0
 reward:
@@ -80,12 +97,19 @@ reward:
   energy_sigma_ang: 500.0
   energy_clip_lin_mps: 0.2
   energy_clip_ang_radps: 0.2
+  energy_joule_w_per_nm2: 0.0
+  energy_power_filter_s: 0.0
+  energy_fixed_sigma_w: 300.0
+  energy_alpha_slope_mps: 0.3295
+  energy_alpha_offset: 0.6791
+  energy_alpha_clip_mps: 0.1
   soft_joint_limit_factor: 1.0
+  clip_negative_total: false
 ppo:
   num_steps_per_env: 24
   num_learning_epochs: 5
   num_mini_batches: 4
-  learning_rate: 0.001
+  learning_rate: 0.0001
   schedule: adaptive
   desired_kl: 0.01
   lr_adapt_factor: 1.5
@@ -110,9 +134,10 @@ ppo:
   init_noise_std: 1.0
   empirical_normalization: true
 run:
-  max_iterations: 3000
+  max_iterations: 1087
   seed: 0
   save_interval: 100
   keep_last: 3
-  log_interval: 20
-  time_limit_s: 190.0
+  log_interval: 50
+  time_limit_s: 255.0
+  random_initial_episode_progress: true
