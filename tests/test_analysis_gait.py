@@ -18,6 +18,7 @@ from aerloco.analysis.gait import (
     GAIT_LABELS,
     PHASE_TOL,
     RR,
+    GaitStats,
     clean_contacts,
     gait_stats,
     touchdown_frames,
@@ -97,6 +98,30 @@ def test_pattern_with_flicker_keeps_label(label: str) -> None:
     assert stats.stride_hz == pytest.approx(stride_hz, rel=0.01)
     for measured, golden in zip(stats.phase_offsets, phases, strict=True):
         assert circ_dist(measured, golden) < 0.03
+
+
+# label -> share of frames with no foot down, from the PATTERNS above. trot: each diagonal pair swings
+# 8 of 20 frames, the two in turn (frames 12-19 and 2-9): never both. pace: the lateral pairs stand
+# 10 frames each, back to back. bound: front down 0-5, rear 8-13 of 16: flight 6-7 and 14-15, 4/16.
+# pronk: all down 10 of 25. walk: 3 feet down at any frame. gallop: FL 0-5, FR 4-9, RL 11-16, RR 15-0
+# of 20: only frame 10 flies, 1/20.
+FLIGHT = {"trot": 0.0, "pace": 0.0, "bound": 4 / 16, "pronk": 15 / 25, "walk": 0.0, "gallop": 1 / 20}
+
+
+@pytest.mark.parametrize("label", sorted(PATTERNS))
+def test_flight_fraction_golden_numbers(label: str) -> None:
+    offsets, stance, period = PATTERNS[label][:3]
+    assert gait_stats(pattern(offsets, stance, period), DT_S).flight_fraction == pytest.approx(FLIGHT[label])
+
+
+def test_flight_fraction_pools_envs_and_reads_older_results_as_unknown() -> None:
+    # A pronk env (0.6 in flight) beside a standing one (0): 0.3 over both.
+    both = np.stack([pattern((0, 0, 0, 0), 10, 25), np.ones((T_FRAMES, 4), dtype=bool)])
+    stats = gait_stats(both, DT_S)
+    assert stats.flight_fraction == pytest.approx(0.3)
+    assert GaitStats.from_dict(stats.to_dict()) == stats
+    older = {k: v for k, v in stats.to_dict().items() if k != "flight_fraction"}
+    assert math.isnan(GaitStats.from_dict(older).flight_fraction)
 
 
 def test_diagonal_sequence_walk() -> None:

@@ -262,14 +262,15 @@ def test_write_report(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> No
     aer, baseline = parsed.tables
     assert len(aer) == 1 + 3 and len(baseline) == 1 + 2
     assert aer[0][0].startswith("cmd v") and aer[0][-1].startswith("joint power of legs in swing")
-    # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz, phases, the
-    # largest joint speed and torque and the swing power share (not recorded but in the trot row: 2
-    # rad/s, 5 N m, and 40 %: each of the three joints' feet is up 8 of 20 frames at constant power)
-    stand = ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00", "n/a", "n/a", "n/a"]
-    assert aer[1] == [*stand, "n/a"]
-    walk = ["0.50", "0.500", "0.000", "100%", "73.6", "1.000", "walk", "0.75", "1.25", "0.50 0.75 0.25"]
+    # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz, flight %, phases,
+    # the largest joint speed and torque and the swing power share (not recorded but in the trot row: 2
+    # rad/s, 5 N m, and 40 %: each of the three joints' feet is up 8 of 20 frames at constant power).
+    # No row flies: the walk keeps 3 feet down, the trot's pairs swing in turn (8 of 20 frames each).
+    stand = ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00", "0", "n/a", "n/a"]
+    assert aer[1] == [*stand, "n/a", "n/a"]
+    walk = ["0.50", "0.500", "0.000", "100%", "73.6", "1.000", "walk", "0.75", "1.25", "0", "0.50 0.75 0.25"]
     assert aer[2] == [*walk, "n/a", "n/a", "n/a"]
-    trot = ["1.00", "1.000", "0.000", "100%", "294.3", "2.000", "trot", "0.60", "2.50", "0.50 0.50 0.00"]
+    trot = ["1.00", "1.000", "0.000", "100%", "294.3", "2.000", "trot", "0.60", "2.50", "0", "0.50 0.50 0.00"]
     assert aer[3] == [*trot, "2.0", "5.0", "40"]
     # 264.87 / (15 * 9.81 * 0.9) = 2.000; |0.9 - 1.0| = 0.1
     assert baseline[2] == ["1.00", "0.900", "0.100", "100%", "264.9", "2.000", *trot[6:], "n/a", "n/a", "n/a"]

@@ -256,7 +256,7 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
 
     table = Table(title=name)
     columns = ("cmd m/s", "v_x m/s", "err m/s", "survival", "power W", "CoT", "gait", "duty", "stride Hz")
-    for col in (*columns, "phase FR RL RR", "qd p99 rad/s", "tau p99 N m"):
+    for col in (*columns, "flight %", "phase FR RL RR", "qd p99 rad/s", "tau p99 N m"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(
@@ -269,6 +269,7 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
             r.gait.label,
             f"{r.gait.mean_duty:.2f}",
             f"{r.gait.stride_hz:.2f}",
+            f"{100 * r.gait.flight_fraction:.0f}",
             phase_text(r),
             f"{peak(r.joint_speed_p99_radps):.1f}",
             f"{peak(r.joint_torque_p99_nm):.1f}",

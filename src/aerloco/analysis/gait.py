@@ -120,6 +120,8 @@ class GaitStats:
         foot_stride_hz: ``(4,)`` stride frequency per foot in Hz; ``nan`` for a foot that is not stepping.
         n_ref_strides: complete FL strides behind the phase offsets.
         phase_tol: phase tolerance (fraction of a stride) the label was decided with.
+        flight_fraction: share of frames with no foot in stance (flight phases); ``nan`` in results
+            written before it was recorded.
     """
 
     label: str
@@ -131,6 +133,7 @@ class GaitStats:
     foot_stride_hz: tuple[float, ...]
     n_ref_strides: int
     phase_tol: float
+    flight_fraction: float = math.nan
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (lists for the per-foot tuples; ``nan`` kept as float)."""
@@ -141,11 +144,13 @@ class GaitStats:
         """Inverse of :meth:`to_dict`; ``None`` (JSON null) reads back as ``nan``."""
         feet = ("duty_factors", "phase_offsets", "phase_coherence", "foot_stride_hz")
         scalars = ("mean_duty", "stride_hz", "phase_tol")
+        flight = _to_float(data.get("flight_fraction"))
         return cls(
             label=str(data["label"]),
             n_ref_strides=int(data["n_ref_strides"]),
             **{k: tuple(_to_float(x) for x in data[k]) for k in feet},
             **{k: _to_float(data[k]) for k in scalars},
+            flight_fraction=flight,
         )
 
 
@@ -215,6 +220,16 @@ def duty_factors(contacts: ArrayLike) -> np.ndarray:
     """
     arr = as_env_major(contacts, 1, "contacts", dtype=bool)
     return arr.mean(axis=(0, 1))
+
+
+def flight_fraction(contacts: ArrayLike) -> float:
+    """Share of frames in which no foot is in stance, pooled over envs: bool ``[T, 4]`` or ``[E, T, 4]``.
+
+    Duty factors do not say whether the feet's swings overlap: a trot at duty 0.45 may or may not fly,
+    depending on how far apart its diagonal pairs land. This does.
+    """
+    stance = np.asarray(contacts, dtype=bool)
+    return float(np.mean(~stance.any(axis=-1))) if stance.size else math.nan
 
 
 def touchdown_frames(contact: ArrayLike) -> np.ndarray:
@@ -460,4 +475,5 @@ def gait_stats(
         foot_stride_hz=tuple(float(x) for x in foot_hz),
         n_ref_strides=phases.n_ref_strides,
         phase_tol=float(phase_tol),
+        flight_fraction=flight_fraction(clean),
     )
