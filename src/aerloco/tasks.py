@@ -18,7 +18,7 @@ from aerloco.envs.config import EnvConfig
 from aerloco.rewards import presets
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rl.ppo import PPOConfig
-from aerloco.robots import ROBOTS, PhysicsConfig
+from aerloco.robots import ROBOTS
 
 
 @dataclass(kw_only=True, frozen=True)
@@ -111,12 +111,7 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
     robot, default, _, reward = TASKS[task]
     preset = preset or default
     spec = ROBOTS[robot]
-    env = EnvConfig(
-        physics=PhysicsConfig(
-            solver_iterations=spec.solver_iterations, line_search_iterations=spec.line_search_iterations
-        ),
-        hip_action_scale_factor=spec.hip_action_scale_factor,
-    )
+    env = EnvConfig(physics=spec.physics, hip_action_scale_factor=spec.hip_action_scale_factor)
     ppo = PPOConfig(init_noise_std=INIT_NOISE_STD.get(task, PPOConfig.init_noise_std))
     return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward(preset, robot), ppo=ppo)
 

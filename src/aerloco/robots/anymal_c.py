@@ -1,7 +1,7 @@
 """ANYbotics ANYmal C as in legged_gym's `anymal_c_flat` PD setting: Kp 80, Kd 2, action scale 0.5, standing
 pose HAA 0, HFE +-0.4 and KFE -+0.8 (front / hind)."""
 
-from aerloco.robots.spec import RobotSpec
+from aerloco.robots.spec import PhysicsConfig, RobotSpec
 
 ANYMAL_C = RobotSpec(
     name="anymal_c",
@@ -23,5 +23,5 @@ ANYMAL_C = RobotSpec(
     undesired_contact_bodies=(r"_HIP$", r"_THIGH$", r"_SHANK$"),
     # Its stiff foot contacts (Menagerie's solimp dmax 1) on unarmatured shanks do not converge in 4: under
     # N(0, 1) actions 1.1 % of env steps went non-finite at 4, 0.05 % at 8 (benchmarks/NOTES.md #22).
-    solver_iterations=8,
+    physics=PhysicsConfig(solver_iterations=8),
 )

@@ -6,6 +6,7 @@ actuator network; here a PD servo serves every joint (`env.physics.actuator_lag_
 import dataclasses
 
 from aerloco.robots.go2 import GO2
+from aerloco.robots.spec import PhysicsConfig
 
 GO1 = dataclasses.replace(
     GO2,
@@ -15,5 +16,6 @@ GO1 = dataclasses.replace(
     kp_nm_per_rad=20.0,
     hip_action_scale_factor=0.5,
     head_min_x_m=float("inf"),  # Menagerie's Go1 trunk has no separate head geoms
-    line_search_iterations=6,  # the Go2's 3 was checked on the Go2 alone (benchmarks/NOTES.md #58)
+    # MuJoCo's 6 line-search steps: the Go2's 3 was checked on the Go2 alone (benchmarks/NOTES.md #58).
+    physics=PhysicsConfig(),
 )

@@ -1,6 +1,6 @@
 """Unitree Go2: standing pose and gains of the AER tutorial (Isaac Lab's Go2 actuator config)."""
 
-from aerloco.robots.spec import RobotSpec
+from aerloco.robots.spec import PhysicsConfig, RobotSpec
 
 GO2 = RobotSpec(
     name="go2",
@@ -21,5 +21,5 @@ GO2 = RobotSpec(
     head_min_x_m=0.2,  # the cylinder and sphere at x = 0.285 / 0.293 m are the head
     # 3 trains 6 % faster (the throughput benchmark's 16 % is mostly timing noise) and learns the same
     # per iteration; its policy tracks and steps like an equal run's at 6 (benchmarks/NOTES.md #58).
-    line_search_iterations=3,
+    physics=PhysicsConfig(line_search_iterations=3),
 )

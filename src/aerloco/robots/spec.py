@@ -124,11 +124,11 @@ class RobotSpec:
     hip_action_scale_factor: float = 1.0
     joint_damping_nm_s_per_rad: float = 0.0  # passive, on top of kd
     joint_frictionloss_nm: float = 0.0
-    # Newton iterations the robot's tasks simulate with: enough for its foot contacts to converge.
-    solver_iterations: int = 4
-    # Line-search steps per Newton iteration its tasks simulate with; MuJoCo's default 6 unless a policy
-    # trained with fewer was checked against one trained with 6.
-    line_search_iterations: int = 6
+    # The solver settings the robot's tasks simulate with (their `env.physics`, which `--set env.physics.*`
+    # overrides): Newton iterations enough for its foot contacts to converge, and MuJoCo's 6 line-search
+    # steps unless a policy trained with fewer was checked against one trained with 6. `build_model`
+    # without a physics config keeps MuJoCo's defaults, not these.
+    physics: PhysicsConfig = PhysicsConfig()
     # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
     undesired_contact_bodies: tuple[str, ...] = ()
     # Base collision geoms whose centre lies forward of this x (m, base frame) form the head: an
