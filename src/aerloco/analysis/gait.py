@@ -228,7 +228,7 @@ def flight_fraction(contacts: ArrayLike) -> float:
     Duty factors do not say whether the feet's swings overlap: a trot at duty 0.45 may or may not fly,
     depending on how far apart its diagonal pairs land. This does.
     """
-    stance = np.asarray(contacts, dtype=bool)
+    stance = as_env_major(contacts, 1, "contacts", dtype=bool)
     return float(np.mean(~stance.any(axis=-1))) if stance.size else math.nan
 
 
