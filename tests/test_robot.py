@@ -154,6 +154,16 @@ def test_solver_tolerance_is_the_models_unless_set():
     assert build_model(GO2, PhysicsConfig(solver_tolerance=1e-4)).mj_model.opt.tolerance == 1e-4
 
 
+def test_build_model_without_physics_simulates_with_the_robots_own():
+    from aerloco.robots import ANYMAL_C
+    from aerloco.robots.spec import PhysicsConfig
+
+    # Go2: line search 3 (its RobotSpec.physics), ANYmal C: 8 Newton iterations; an explicit config wins.
+    assert build_model(GO2).mj_model.opt.ls_iterations == 3
+    assert build_model(ANYMAL_C).mj_model.opt.iterations == 8
+    assert build_model(GO2, PhysicsConfig()).mj_model.opt.ls_iterations == 6
+
+
 def test_joint_limits_off_drops_their_solver_rows_and_keeps_the_ranges():
     from mujoco import mjx
 

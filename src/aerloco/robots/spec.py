@@ -127,7 +127,7 @@ class RobotSpec:
     # The solver settings the robot's tasks simulate with (their `env.physics`, which `--set env.physics.*`
     # overrides): Newton iterations enough for its foot contacts to converge, and MuJoCo's 6 line-search
     # steps unless a policy trained with fewer was checked against one trained with 6. `build_model`
-    # without a physics config keeps MuJoCo's defaults, not these.
+    # without a physics config builds with these.
     physics: PhysicsConfig = PhysicsConfig()
     # Bodies (name patterns) whose collision geoms count as undesired ground contacts.
     undesired_contact_bodies: tuple[str, ...] = ()
@@ -189,8 +189,9 @@ def load_spec(robot: RobotSpec) -> mujoco.MjSpec:
 def build_model(
     robot: RobotSpec, physics: PhysicsConfig | None = None, keep_visuals: bool = False
 ) -> RobotModel:
-    """Builds the training (or, with `keep_visuals`, rendering) model of `robot`."""
-    physics = physics or PhysicsConfig()
+    """Builds the training (or, with `keep_visuals`, rendering) model of `robot`, simulated with
+    `physics` (default: the robot's own, `robot.physics`)."""
+    physics = robot.physics if physics is None else physics
     spec = load_spec(robot)
     _name_feet(spec, robot)
     _set_options(spec, physics)
