@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from aerloco.robots import GO2, RobotModelError, build_model
+from aerloco.robots import ANYMAL_C, GO1, GO2, ROBOTS, PhysicsConfig, RobotModelError, build_model
 
 
 def test_actuators_are_pd_servos_with_the_motor_limits(go2_model):
@@ -46,8 +46,6 @@ def test_solver_options_and_no_meshes(go2_model):
 
 
 def test_conjugate_gradient_solver():
-    from aerloco.robots.spec import PhysicsConfig
-
     m = build_model(GO2, PhysicsConfig(solver="cg", solver_iterations=12)).mj_model
     assert m.opt.solver == mujoco.mjtSolver.mjSOL_CG and m.opt.iterations == 12
 
@@ -72,8 +70,6 @@ def test_missing_menagerie_names_the_variable(monkeypatch, tmp_path):
 
 
 def test_anymal_feet_are_named_from_their_bodies():
-    from aerloco.robots import ANYMAL_C
-
     robot = build_model(ANYMAL_C)
     m = robot.mj_model
     names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in robot.foot_geom_ids]
@@ -85,8 +81,6 @@ def test_anymal_feet_are_named_from_their_bodies():
 
 
 def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
-    from aerloco.robots.spec import PhysicsConfig
-
     actuated = go2_model.qvel_adr
     assert (go2_model.mj_model.dof_damping[actuated] == 0.0).all()  # the tutorial's actuator has only Kd
     assert (go2_model.mj_model.dof_frictionloss[actuated] == 0.0).all()
@@ -103,8 +97,6 @@ def test_passive_joint_terms_default_to_zero_and_can_match_menagerie(go2_model):
 
 
 def test_physics_config_replaces_the_pd_gains(go2_model):
-    from aerloco.robots.spec import PhysicsConfig
-
     m = build_model(GO2, PhysicsConfig(kp_nm_per_rad=40.0, kd_nm_s_per_rad=1.0)).mj_model
     np.testing.assert_allclose(m.actuator_gainprm[:, 0], 40.0)
     np.testing.assert_allclose(m.actuator_biasprm[:, :3], np.tile([0.0, -40.0, -1.0], (12, 1)))
@@ -130,8 +122,6 @@ def _standing_foot_drift_m(physics) -> tuple[float, float]:
 
 
 def test_foot_contact_impedance_can_replace_menagerie_soft_feet():
-    from aerloco.robots.spec import PhysicsConfig
-
     stiff = PhysicsConfig(foot_solimp=(0.9, 0.95, 0.001), foot_solref=(0.02, 1.0))
     model = build_model(GO2, stiff)
     m, feet = model.mj_model, model.foot_geom_ids
@@ -148,16 +138,11 @@ def test_foot_contact_impedance_can_replace_menagerie_soft_feet():
 
 
 def test_solver_tolerance_is_the_models_unless_set():
-    from aerloco.robots.spec import PhysicsConfig
-
     assert build_model(GO2, PhysicsConfig()).mj_model.opt.tolerance == 1e-8  # MuJoCo's default, kept
     assert build_model(GO2, PhysicsConfig(solver_tolerance=1e-4)).mj_model.opt.tolerance == 1e-4
 
 
 def test_build_model_without_physics_simulates_with_the_robots_own():
-    from aerloco.robots import ANYMAL_C
-    from aerloco.robots.spec import PhysicsConfig
-
     # Go2: line search 3 (its RobotSpec.physics), ANYmal C: 8 Newton iterations; an explicit config wins.
     assert build_model(GO2).mj_model.opt.ls_iterations == 3
     assert build_model(ANYMAL_C).mj_model.opt.iterations == 8
@@ -166,8 +151,6 @@ def test_build_model_without_physics_simulates_with_the_robots_own():
 
 def test_joint_limits_off_drops_their_solver_rows_and_keeps_the_ranges():
     from mujoco import mjx
-
-    from aerloco.robots.spec import PhysicsConfig
 
     on, off = build_model(GO2), build_model(GO2, PhysicsConfig(joint_limits=False))
     # MJX sizes its constraint rows statically: 4 foot contacts x 4 pyramidal edges (condim 3), plus one
@@ -181,7 +164,6 @@ def test_joint_limits_off_drops_their_solver_rows_and_keeps_the_ranges():
 
 def test_actuator_lag_filters_each_pd_target():
     from aerloco.deploy.sim2sim import lagged_target
-    from aerloco.robots.spec import PhysicsConfig
 
     lagged = build_model(GO2, PhysicsConfig(actuator_lag_s=0.02))
     m = lagged.mj_model
@@ -221,8 +203,6 @@ def test_actuator_lag_filters_each_pd_target():
 
 
 def test_each_joint_knows_the_foot_it_moves(go2_model):
-    from aerloco.robots import ROBOTS
-
     np.testing.assert_array_equal(go2_model.joint_leg, np.repeat([0, 1, 2, 3], 3))
     # Menagerie's Go1 lists its FR joints first; its feet keep the FL, FR, RL, RR order of every spec.
     go1 = build_model(ROBOTS["go1"])
@@ -231,8 +211,6 @@ def test_each_joint_knows_the_foot_it_moves(go2_model):
 
 
 def test_hip_joints_and_their_action_scale(go2_model):
-    from aerloco.robots import ANYMAL_C, GO1
-
     hips = [n for n, h in zip(go2_model.joint_names, go2_model.hip_joint_mask, strict=True) if h]
     assert hips == ["FL_hip_joint", "FR_hip_joint", "RL_hip_joint", "RR_hip_joint"]
     np.testing.assert_array_equal(go2_model.action_scale_rad(1.0), 0.25)
@@ -252,8 +230,6 @@ def test_a_robot_folder_without_image_or_mesh_files_builds(tmp_path, monkeypatch
     """ANYmal C's materials name PNG textures; the training model drops them, so XML files suffice."""
     import os
     import shutil
-
-    from aerloco.robots import ANYMAL_C
 
     src = os.path.join(os.environ["MENAGERIE_ROOT"], "anybotics_anymal_c")
     dst = tmp_path / "anybotics_anymal_c"
