@@ -258,7 +258,7 @@ def test_records_name_no_machine_paths():
 
 
 def test_a_long_training_record_is_thinned_to_every_kth_row_and_the_last():
-    from aerloco.deploy.cli import thin_rows
+    from aerloco.record import thin_rows
 
     rows = [{"iteration": i} for i in range(1, 1770)]  # 1769 rows, as a 1769-iteration run logs
     kept = thin_rows(rows, 250)

@@ -127,6 +127,36 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_eval_with_record_publishes_each_runs_training_record_and_no_weights(policy_dir, tmp_path):
+    import shutil
+
+    run = tmp_path / "run7"  # a run folder: config.yaml and checkpoints/, no policy.npz
+    (run / "checkpoints").mkdir(parents=True)
+    shutil.copy(policy_dir / "config.yaml", run / "config.yaml")
+    shutil.copy(policy_dir / "policy.npz", run / "checkpoints" / "ckpt_000007.npz")
+    rows = [{"iteration": i, "env_steps": 96 * i, "mean_reward": 0.01 * i} for i in range(1, 601)]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    info = {"argv": ["/x/bin/aerloco", "train", "--logdir", "/x/runs"], "commit": "abc1234"}
+    info["resumes"] = [{"from_iteration": 300, "argv": ["/x/bin/aerloco", "train", "--resume", "/x/r"]}]
+    (run / "run.json").write_text(json.dumps(info))
+    out = tmp_path / "pub"
+    argv = [*short_eval(run), "--compare", str(policy_dir), "--out", str(out), "--with-record"]
+    assert main(argv) == 0
+    pub = out / "run7"
+    record = json.loads((pub / "run.json").read_text())
+    assert record["argv"] == ["aerloco", "train", "--logdir", "runs"] and record["commit"] == "abc1234"
+    assert record["resumes"][0]["argv"] == ["aerloco", "train", "--resume", "r"]
+    # 600 rows thinned to at most 250: k = ceil(600 / 250) = 3, rows 1, 4, ..., 598 (200 rows), then 600.
+    kept = [json.loads(line)["iteration"] for line in (pub / "metrics.jsonl").read_text().splitlines()]
+    assert kept[:3] == [1, 4, 7] and len(kept) == 201 and kept[-1] == 600
+    assert (pub / "config.yaml").read_text() == (run / "config.yaml").read_text()
+    assert (pub / "training_curves.png").stat().st_size > 0
+    assert not list(pub.glob("*.npz")) and (pub / "results.json").is_file()
+    # A policy folder is already a published record: it gets its results only.
+    assert {p.suffix for p in (out / policy_dir.name).iterdir()} == {".json", ".png"}
+    assert not (out / policy_dir.name / "config.yaml").exists()
+
+
 def test_fast_video_leaves_out_shadows_and_reflections(go2_visual, tmp_path):
     from aerloco.analysis.video import render_rollouts
 

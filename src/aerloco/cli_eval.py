@@ -173,6 +173,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     from aerloco.analysis.plots import plot_gait_diagram
     from aerloco.analysis.report import save_results, write_report
+    from aerloco.record import write_training_record
 
     speeds = parse_speeds(args.speeds)
     _positive("--num-envs", args.num_envs)
@@ -208,6 +209,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
             title = f"{name} at {r.command_vx:g} m/s"
             png = plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", title)
             diagrams.append((png, f"Footfalls: {title}"))
+        if getattr(args, "with_record", False) and (folder / "checkpoints").is_dir():
+            write_training_record(folder, sub, cfg.task)
         _print_table(console, name, results, args.check_tracking)
         if args.video and len(folders) == 1:
             _write_video(cfg, rollouts, Path(args.video), video_size, args.video_quality, console)
@@ -379,6 +382,12 @@ def add_commands(sub) -> None:
     p.add_argument("--compare", nargs="*", default=[], metavar="RUN", help="more policies on the same plots")
     p.add_argument("--out", default="eval", help="output folder")
     p.add_argument("--video", metavar="OUT.mp4", help="also render env 0 of every speed to this file")
+    p.add_argument(
+        "--with-record",
+        action="store_true",
+        help="beside each run folder's results, its training record (config.yaml, thinned metrics.jsonl, "
+        "run.json without machine paths, training_curves.png): a results folder to publish",
+    )
     _add_video_options(p)
     p.add_argument(
         "--check-tracking",

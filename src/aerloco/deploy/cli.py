@@ -37,48 +37,12 @@ def cmd_export(args: argparse.Namespace) -> int:
 def _publish(policy, source: Path, out: Path) -> list[Path]:
     """Makes `out` a policy folder too (policy.npz + config.yaml, for eval, play and demo) and keeps a
     run's training record beside it: metrics.jsonl, run.json and the training curves."""
-    import json
-
-    from aerloco.analysis.plots import plot_training_curves
-    from aerloco.checkpoint import atomic_write_bytes
     from aerloco.policy import save_policy
-    from aerloco.runner import portable_argv
+    from aerloco.record import write_training_record
 
     written = [save_policy(out, policy), out / "config.yaml"]
-    in_place = source.resolve() == out.resolve()
-    rows = _read_rows(source / "metrics.jsonl")
-    if rows and not in_place:  # per-iteration throughput and card; thinned, the curves use every row
-        record = "".join(json.dumps(r) + "\n" for r in thin_rows(rows, RECORD_ROWS))
-        atomic_write_bytes(out / "metrics.jsonl", record.encode())
-        written.append(out / "metrics.jsonl")
-    if (source / "run.json").is_file() and not in_place:  # card, commit, versions, command line
-        info = json.loads((source / "run.json").read_text())
-        info["argv"] = portable_argv(info.get("argv", []))
-        for resume in info.get("resumes", []):
-            resume["argv"] = portable_argv(resume.get("argv", []))
-        atomic_write_bytes(out / "run.json", json.dumps(info, indent=1).encode())
-        written.append(out / "run.json")
-    if rows:
-        written.append(plot_training_curves(rows, out / "training_curves.png", title=policy.cfg.task))
-    return written
-
-
-RECORD_ROWS = 250  # metrics rows a policy folder keeps: a long run's full log is megabytes
-
-
-def thin_rows(rows: list[dict], limit: int) -> list[dict]:
-    """Every k-th row (k the smallest that keeps at most `limit`), and always the last."""
-    k = -(-len(rows) // limit)
-    kept = rows[::k]
-    return kept if kept[-1] is rows[-1] else kept[: limit - 1] + [rows[-1]]
-
-
-def _read_rows(path: Path) -> list[dict]:
-    import json
-
-    if not path.is_file():
-        return []
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+    # config.yaml is save_policy's: the policy's own, whatever file the source folder holds.
+    return written + write_training_record(source, out, policy.cfg.task, copy_config=False)
 
 
 def _check_sim2sim_args(args: argparse.Namespace) -> None:
