@@ -48,6 +48,11 @@ def rollout(
         joint_vel=np.tile(qd, (T_FRAMES, 1)) if joints else None,
         joint_torque=np.tile(tau, (T_FRAMES, 1)) if joints else None,
         joint_leg=np.array([0, 1, 2]) if joints else None,  # one joint on each of FL, FR, RL
+        # The second joint on its high stop for the first quarter of the frames: 25 % of the time.
+        joint_pos=np.where(np.arange(T_FRAMES)[:, None] < T_FRAMES // 4, [0.0, 1.0, 0.0], 0.0)
+        if joints
+        else None,
+        joint_stops_rad=np.array([[-1.0, 1.0]] * 3) if joints else None,
     )
 
 
@@ -172,6 +177,23 @@ def test_swing_power_share_follows_each_joints_own_foot() -> None:
     assert math.isnan(speed_result_from_rollout(contacts, vel, vel, MASS_KG, 1.0, **kwargs).swing_power_share)
 
 
+def test_joint_stop_fraction_counts_steps_at_or_past_either_stop() -> None:
+    # Two joints, stops at [-1, 1] and [-2.5, -0.8] rad, 200 frames of which the 1 s warm-up drops 50.
+    # Joint 0 sits at 0 but for frames 100-129 at exactly the high stop (1.0) and 130-144 past the
+    # low one (-1.001): 45 of the 150 kept frames, 0.3. Joint 1 stays 1e-3 rad inside its high stop
+    # (-0.801) except frames 0-79, which press past it (-0.79): only frames 50-79 are kept, 30 / 150 = 0.2.
+    q = np.zeros((T_FRAMES, 2))
+    q[:, 1] = -0.801
+    q[100:130, 0], q[130:145, 0], q[:80, 1] = 1.0, -1.001, -0.79
+    stops = np.array([[-1.0, 1.0], [-2.5, -0.8]])
+    contacts, vel = np.ones((T_FRAMES, 4), dtype=bool), np.full(T_FRAMES, 1.0)
+    kwargs = dict(fell=False, dt=DT_S, warmup_s=1.0, joint_pos=q)
+    r = speed_result_from_rollout(contacts, vel, vel, MASS_KG, 1.0, **kwargs, joint_stops_rad=stops)
+    assert r.joint_stop_fraction == pytest.approx((0.3, 0.2), abs=1e-12)
+    # Without the stops (ranges off, or not recorded) there is nothing to report.
+    assert speed_result_from_rollout(contacts, vel, vel, MASS_KG, 1.0, **kwargs).joint_stop_fraction == ()
+
+
 def test_results_json_round_trip(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> None:
     meta = {"checkpoint": "runs/aer/ckpt_100", "seed": np.int64(3), "lambda": np.float32(0.5)}
     path = save_results(tmp_path / "sub" / "results.json", "aer", study["aer"], meta)
@@ -261,19 +283,32 @@ def test_write_report(tmp_path: Path, study: dict[str, list[SpeedResult]]) -> No
     assert parsed.headings == ["aer", "baseline"]
     aer, baseline = parsed.tables
     assert len(aer) == 1 + 3 and len(baseline) == 1 + 2
-    assert aer[0][0].startswith("cmd v") and aer[0][-1].startswith("joint power of legs in swing")
+    assert aer[0][0].startswith("cmd v") and aer[0][-1].startswith("on a joint stop")
     # cmd, measured, tracking error, survival, power, CoT, gait, mean duty, stride Hz, flight %, phases,
     # the largest joint speed and torque and the swing power share (not recorded but in the trot row: 2
-    # rad/s, 5 N m, and 40 %: each of the three joints' feet is up 8 of 20 frames at constant power).
+    # rad/s, 5 N m, and 40 %: each of the three joints' feet is up 8 of 20 frames at constant power), and
+    # the time on a stop of the joint most on one (25 %, the trot row's second joint).
     # No row flies: the walk keeps 3 feet down, the trot's pairs swing in turn (8 of 20 frames each).
     stand = ["0.00", "0.000", "0.000", "100%", "40.0", "n/a", "stand", "1.00", "0.00", "0", "n/a", "n/a"]
-    assert aer[1] == [*stand, "n/a", "n/a"]
+    assert aer[1] == [*stand, "n/a", "n/a", "n/a"]
     walk = ["0.50", "0.500", "0.000", "100%", "73.6", "1.000", "walk", "0.75", "1.25", "0", "0.50 0.75 0.25"]
-    assert aer[2] == [*walk, "n/a", "n/a", "n/a"]
+    assert aer[2] == [*walk, "n/a", "n/a", "n/a", "n/a"]
     trot = ["1.00", "1.000", "0.000", "100%", "294.3", "2.000", "trot", "0.60", "2.50", "0", "0.50 0.50 0.00"]
-    assert aer[3] == [*trot, "2.0", "5.0", "40"]
+    assert aer[3] == [*trot, "2.0", "5.0", "40", "25"]
     # 264.87 / (15 * 9.81 * 0.9) = 2.000; |0.9 - 1.0| = 0.1
-    assert baseline[2] == ["1.00", "0.900", "0.100", "100%", "264.9", "2.000", *trot[6:], "n/a", "n/a", "n/a"]
+    assert baseline[2] == [
+        "1.00",
+        "0.900",
+        "0.100",
+        "100%",
+        "264.9",
+        "2.000",
+        *trot[6:],
+        "n/a",
+        "n/a",
+        "n/a",
+        "n/a",
+    ]
     for png in ("cot_vs_speed.png", "gait_map.png", "training_aer.png"):
         assert (tmp_path / "out" / png).stat().st_size > 1000
 

@@ -126,6 +126,7 @@ def test_full_model_and_timing(manifest, go2_model):
     physics = dict(manifest.training_physics) | {"joint_limits": False}
     free = build_sim_model(dataclasses.replace(manifest, training_physics=physics), training_joints=True)
     assert not free.mj_model.jnt_limited[m.dof_jntid[sim.qvel_adr]].any()
+    assert free.joint_stops_rad is None and zero.joint_stops_rad.shape == (12, 2)  # no stops to be on
     assert m.jnt_limited[m.dof_jntid[sim.qvel_adr]].all()  # Menagerie's ranges unless asked
 
 
@@ -155,6 +156,7 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
         "joint_torque_p99_nm",
         "torque_sq_sum_nm2",
         "swing_power_share",
+        "joint_stop_fraction",
         "gait",
     }
     assert rollout.joint_vel.shape == rollout.joint_torque.shape == (1, 100, 12)
@@ -163,6 +165,8 @@ def test_run_sim2sim_writes_results(export_dir, tmp_path):
     assert (
         len(speed["joint_speed_p99_radps"]) == 12 and (np.array(speed["joint_torque_p99_nm"]) <= limit).all()
     )
+    stops = speed["joint_stop_fraction"]  # the full model keeps its joint ranges
+    assert len(stops) == 12 and all(0.0 <= f <= 1.0 for f in stops)
     assert speed["energy_reward_mean"] is None and speed["reward_per_s"] is None  # not recorded here
     assert speed["reward_terms_per_s"] == {}
     assert speed["command_vx"] == 0.5 and speed["survival"] in (0.0, 1.0)

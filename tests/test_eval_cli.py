@@ -86,9 +86,12 @@ def test_eval_in_other_physics_records_the_change(policy_dir, tmp_path):
     out = tmp_path / "e"
     argv = short_eval(policy_dir)
     # 5: neither the Go2's 3 nor MuJoCo's 6, so only an applied override can give it.
-    assert main([*argv, "--out", str(out), "--set", "env.physics.line_search_iterations=5"]) == 0
-    meta = json.loads((out / "results.json").read_text())["meta"]
-    assert meta["overrides"] == ["env.physics.line_search_iterations=5"]
+    changes = ["env.physics.line_search_iterations=5", "env.physics.joint_limits=false"]
+    assert main([*argv, "--out", str(out), "--set", changes[0], "--set", changes[1]]) == 0
+    doc = json.loads((out / "results.json").read_text())
+    meta = doc["meta"]
+    assert meta["overrides"] == changes
+    assert doc["speeds"][0]["joint_stop_fraction"] == []  # no ranges, no stops to be on
     assert meta["physics"]["line_search_iterations"] == 5 and meta["physics"]["solver_iterations"] == 4
     assert meta["physics"]["kp_nm_per_rad"] is None  # the robot's gains, not replaced
     assert meta["reward_of"] == "go2-aer:seed"  # the test policy's own task
@@ -105,6 +108,8 @@ def test_eval_scores_with_another_tasks_reward(policy_dir, tmp_path):
     argv_other = [*argv, "--reward-of", "go2-aer:paper", "--out", str(tmp_path / "paper")]
     assert main([*argv_other, "--set", changes[0], "--set", changes[1]]) == 0
     own, paper = (json.loads((tmp_path / n / "results.json").read_text()) for n in ("own", "paper"))
+    stops = own["speeds"][0]["joint_stop_fraction"]
+    assert len(stops) == 12 and all(0.0 <= f <= 1.0 for f in stops)
     assert paper["meta"]["reward_of"] == "go2-aer:paper" and paper["meta"]["overrides"] == changes
     # Same actions and physics, other reward: the gait statistics agree, the reward does not.
     assert own["speeds"][0]["mean_power_w"] == paper["speeds"][0]["mean_power_w"]
@@ -174,6 +179,24 @@ def test_fast_video_leaves_out_shadows_and_reflections(go2_visual, tmp_path):
     # Measured mean pixel values 83.7 (full) and 72.4 (fast): the shadow and the floor's reflection.
     assert frames["full"].mean() - frames["fast"].mean() > 5.0
     assert m.vis.quality.offsamples == 4  # the model is left as it was
+
+
+def test_joint_stops_are_the_ranges_narrowed_by_each_joints_margin():
+    from aerloco.analysis.rollout import joint_stops_rad
+    from aerloco.robots import GO2, PhysicsConfig, build_model
+
+    robot = build_model(GO2)
+    m, ids = robot.mj_model, robot.mj_model.actuator_trnid[:, 0]
+    np.testing.assert_array_equal(joint_stops_rad(m, ids), robot.joint_range_rad)  # Menagerie: margin 0
+    # A margin of 0.05 rad on the first joint: its constraint acts 0.05 inside each end; the second
+    # without a range constraint is never on a stop.
+    m.jnt_margin[ids[0]], m.jnt_limited[ids[1]] = 0.05, 0
+    stops = joint_stops_rad(m, ids)
+    np.testing.assert_allclose(stops[0], robot.joint_range_rad[0] + [0.05, -0.05])
+    assert stops[1].tolist() == [-np.inf, np.inf]
+    np.testing.assert_array_equal(stops[2:], robot.joint_range_rad[2:])
+    free = build_model(GO2, PhysicsConfig(joint_limits=False)).mj_model
+    assert joint_stops_rad(free, ids) is None
 
 
 def test_eval_env_takes_the_nominal_joints_not_training_randomisation():

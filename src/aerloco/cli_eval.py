@@ -259,7 +259,7 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
 
     table = Table(title=name)
     columns = ("cmd m/s", "v_x m/s", "err m/s", "survival", "power W", "CoT", "gait", "duty", "stride Hz")
-    for col in (*columns, "flight %", "phase FR RL RR", "qd p99 rad/s", "tau p99 N m"):
+    for col in (*columns, "flight %", "phase FR RL RR", "qd p99 rad/s", "tau p99 N m", "stop %"):
         table.add_column(col, justify="right")
     for r in results:
         table.add_row(
@@ -276,6 +276,7 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
             phase_text(r),
             f"{peak(r.joint_speed_p99_radps):.1f}",
             f"{peak(r.joint_torque_p99_nm):.1f}",
+            f"{100 * peak(r.joint_stop_fraction):.0f}",
         )
     console.print(table)
 

@@ -61,6 +61,10 @@ class SpeedResult:
         swing_power_share: the share of ``sum_j |tau_j qdot_j|`` (sampled at the control rate) spent by
             the joints of legs whose foot is off the ground, in [0, 1] (``nan`` when not recorded):
             whether a gait pays for moving its legs through the air or for carrying the body.
+        joint_stop_fraction: per joint, the share of steps it spends on a stop: at or past an end of
+            its range, where the range constraint pushes back (empty when not recorded or the model's
+            ranges are off). A stop brakes a leg with a constraint force that ``mean_power_w`` does not
+            count, so a CoT earned on the stops is cheaper than the motors alone could make it.
     """
 
     command_vx: float
@@ -77,6 +81,7 @@ class SpeedResult:
     joint_torque_p99_nm: tuple[float, ...] = ()
     torque_sq_sum_nm2: float = math.nan
     swing_power_share: float = math.nan
+    joint_stop_fraction: tuple[float, ...] = ()
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict, ``gait`` nested as :meth:`GaitStats.to_dict`."""
@@ -94,6 +99,7 @@ class SpeedResult:
             "joint_torque_p99_nm": list(self.joint_torque_p99_nm),
             "torque_sq_sum_nm2": self.torque_sq_sum_nm2,
             "swing_power_share": self.swing_power_share,
+            "joint_stop_fraction": list(self.joint_stop_fraction),
             "gait": self.gait.to_dict(),
         }
 
@@ -110,7 +116,7 @@ class SpeedResult:
         terms = {k: math.nan if v is None else float(v) for k, v in stored.items()}
         joints = {  # absent from results written before them
             k: tuple(math.nan if v is None else float(v) for v in data.get(k, ()))
-            for k in ("joint_speed_p99_radps", "joint_torque_p99_nm")
+            for k in ("joint_speed_p99_radps", "joint_torque_p99_nm", "joint_stop_fraction")
         }
         return cls(**values, **joints, reward_terms_per_s=terms, gait=GaitStats.from_dict(dict(data["gait"])))
 
@@ -140,6 +146,8 @@ def speed_result_from_rollout(
     joint_vel: ArrayLike | None = None,
     joint_torque: ArrayLike | None = None,
     joint_leg: ArrayLike | None = None,
+    joint_pos: ArrayLike | None = None,
+    joint_stops_rad: ArrayLike | None = None,
 ) -> SpeedResult:
     """Evaluate the rollout(s) of one commanded speed.
 
@@ -163,6 +171,8 @@ def speed_result_from_rollout(
             ``sum_j tau_j^2`` too.
         joint_leg: ``[J]`` index into the feet of ``contacts`` of the leg each joint moves; with both
             joint signals it gives ``swing_power_share``.
+        joint_pos: rad, ``[T, J]`` or ``[E, T, J]``; with ``joint_stops_rad`` (``[J, 2]``, where each
+            joint's range constraint starts to act, low and high) it gives ``joint_stop_fraction``.
 
     Returns:
         :class:`SpeedResult`.
@@ -205,7 +215,18 @@ def speed_result_from_rollout(
         joint_torque_p99_nm=kept_p99(joint_torque, "joint_torque"),
         torque_sq_sum_nm2=kept_mean(torque_sq, "joint_torque"),
         swing_power_share=_swing_power_share(contacts_e, joint_vel, joint_torque, joint_leg, keep, skip),
+        joint_stop_fraction=_stop_fraction(joint_pos, joint_stops_rad, keep, skip),
     )
+
+
+def _stop_fraction(joint_pos, joint_stops_rad, keep, skip: int) -> tuple[float, ...]:
+    """Per joint, the share of kept steps at or past either stop (see `SpeedResult`); () if not recorded."""
+    if joint_pos is None or joint_stops_rad is None:
+        return ()
+    q = as_env_major(joint_pos, 1, "joint_pos", dtype=float)[keep, skip:]
+    stops = np.asarray(joint_stops_rad, float)
+    on = (q <= stops[:, 0]) | (q >= stops[:, 1])
+    return tuple(float(v) for v in on.reshape(-1, on.shape[-1]).mean(axis=0))
 
 
 def _swing_power_share(contacts_e, joint_vel, joint_torque, joint_leg, keep, skip: int) -> float:
@@ -296,6 +317,7 @@ TABLE_COLUMNS = (
     "joint speed [rad/s, p99 of the fastest joint]",
     "joint torque [N m, p99 of the most loaded joint]",
     "joint power of legs in swing [%]",
+    "on a joint stop [% of time, the joint most on one]",
 )
 GAIT_COLUMN = TABLE_COLUMNS.index("gait")
 _CSS = """
@@ -341,6 +363,7 @@ def _row_cells(r: SpeedResult) -> list[str]:
         _fmt(peak(r.joint_speed_p99_radps), 1),
         _fmt(peak(r.joint_torque_p99_nm), 1),
         _fmt(100 * r.swing_power_share, 0),
+        _fmt(100 * peak(r.joint_stop_fraction), 0),
     ]
 
 

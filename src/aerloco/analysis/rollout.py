@@ -36,7 +36,7 @@ class SpeedRollout:
     mech_power_w: np.ndarray  # [E, T]
     fell: np.ndarray  # [E] bool
     dt_s: float
-    qpos: np.ndarray | None = None  # [E, T, nq] for rendering
+    qpos: np.ndarray | None = None  # [E, T, nq] for rendering and the time on the joint stops
     energy_reward: np.ndarray | None = None  # [E, T] R_en of each step's mean power, scoring sigmas
     reward: np.ndarray | None = None  # [E, T] the step reward (dt-scaled) of the rollout's reward config
     # term name -> [E, T] dt * w * r of each term the scoring reward weighs (its share of `reward`)
@@ -44,6 +44,8 @@ class SpeedRollout:
     joint_vel: np.ndarray | None = None  # [E, T, J] rad/s at the end of each control step
     joint_torque: np.ndarray | None = None  # [E, T, J] N m, applied, at the end of each control step
     joint_leg: np.ndarray | None = None  # [J] foot index of the leg each joint moves
+    joint_stops_rad: np.ndarray | None = None  # [J, 2] where each range constraint acts; None if off
+    qpos_adr: np.ndarray | None = None  # [J] each joint's index in qpos
 
     def result(self, mass_kg: float, warmup_s: float) -> SpeedResult:
         """`speed_result_from_rollout` of every signal recorded here (those left None are not reported)."""
@@ -62,7 +64,21 @@ class SpeedRollout:
             joint_vel=self.joint_vel,
             joint_torque=self.joint_torque,
             joint_leg=self.joint_leg,
+            joint_pos=None if self.qpos is None else self.qpos[..., self.qpos_adr],
+            joint_stops_rad=self.joint_stops_rad,
         )
+
+
+def joint_stops_rad(mj_model, joint_ids: np.ndarray) -> np.ndarray | None:
+    """[J, 2] the positions, low and high, from which each joint's range constraint acts: its range
+    narrowed by its margin (MuJoCo starts a limit constraint `margin` before the end); +-inf for a
+    joint without one, None when no joint has one (`env.physics.joint_limits=false`)."""
+    limited = mj_model.jnt_limited[joint_ids].astype(bool)
+    if not limited.any():
+        return None
+    margin = mj_model.jnt_margin[joint_ids][:, None]
+    stops = mj_model.jnt_range[joint_ids] + np.hstack([margin, -margin])
+    return np.where(limited[:, None], stops, [-np.inf, np.inf])
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
@@ -156,6 +172,8 @@ def rollout_speeds(
                 joint_vel=per_env(rec.joint_vel),
                 joint_torque=per_env(rec.joint_torque),
                 joint_leg=env.robot.joint_leg,
+                qpos_adr=env.robot.qpos_adr,
+                joint_stops_rad=joint_stops_rad(env.robot.mj_model, env.robot.mj_model.actuator_trnid[:, 0]),
             )
         )
     return out, env.robot

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -41,7 +41,7 @@ import mujoco
 import numpy as np
 
 from aerloco.analysis.report import SpeedResult, save_results
-from aerloco.analysis.rollout import SpeedRollout
+from aerloco.analysis.rollout import SpeedRollout, joint_stops_rad
 from aerloco.deploy.manifest import (
     MANIFEST_FILE,
     ONNX_FILE,
@@ -84,6 +84,7 @@ class SimModel:
     leg_geom_ids: np.ndarray  # the robot's other collision geoms except the feet
     floor_geom_id: int
     joint_leg: np.ndarray  # [J] index into foot_geom_ids of the foot each joint moves
+    joint_stops_rad: np.ndarray | None  # [J, 2] where each range constraint acts (`joint_stops_rad`)
 
     @property
     def physics_dt_s(self) -> float:
@@ -229,6 +230,7 @@ def build_sim_model(
             m.dof_armature[sim.qvel_adr] = trained["joint_armature_kg_m2"]
         if trained.get("joint_limits") is False:
             m.jnt_limited[m.dof_jntid[sim.qvel_adr]] = 0
+            sim = replace(sim, joint_stops_rad=None)  # no range constraint, no stop to be on
     return sim
 
 
@@ -303,6 +305,7 @@ def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimM
         leg_geom_ids=legs.astype(np.int32),
         floor_geom_id=floor,
         joint_leg=joint_legs(m, m.jnt_bodyid[joint_ids], m.geom_bodyid[feet]),
+        joint_stops_rad=joint_stops_rad(m, joint_ids),
     )
 
 
@@ -387,6 +390,7 @@ def rollout_speed(
     j, f = manifest.num_joints, len(sim.foot_geom_ids)
     contacts, vx, power = np.zeros((steps, f), bool), np.zeros(steps), np.zeros(steps)
     joint_vel, joint_torque = np.zeros((steps, j)), np.zeros((steps, j))
+    qpos = np.zeros((steps, m.nq))
     d = standing_data(sim, default)
     lag_s = float(manifest.training_physics.get("actuator_lag_s", 0.0))
     servo_target = default.copy()
@@ -418,6 +422,7 @@ def rollout_speed(
         feet, base_contact, leg_contact = floor_contacts(sim, d)
         contacts[t], power[t] = feet, substep_power / sim.decimation
         joint_vel[t], joint_torque[t] = d.qvel[sim.qvel_adr], d.actuator_force[sim.actuator_ids]
+        qpos[t] = d.qpos
         vx[t] = quat_rotate_inverse_np(d.qpos[3:7], d.qvel[0:3])[0]
         leg_steps += leg_contact
         gravity_b = quat_rotate_inverse_np(d.qpos[3:7], np.array([0.0, 0.0, -1.0]))
@@ -436,6 +441,9 @@ def rollout_speed(
         joint_vel=joint_vel[None],
         joint_torque=joint_torque[None],
         joint_leg=sim.joint_leg,
+        qpos=qpos[None],
+        qpos_adr=sim.qpos_adr,
+        joint_stops_rad=sim.joint_stops_rad,
     )
     trace = SpeedTrace(
         command_vx=float(command_vx),
