@@ -126,7 +126,13 @@ def test_full_model_and_timing(manifest, go2_model):
     physics = dict(manifest.training_physics) | {"joint_limits": False}
     free = build_sim_model(dataclasses.replace(manifest, training_physics=physics), training_joints=True)
     assert not free.mj_model.jnt_limited[m.dof_jntid[sim.qvel_adr]].any()
-    assert free.joint_stops_rad is None and zero.joint_stops_rad.shape == (12, 2)  # no stops to be on
+    from aerloco.analysis.rollout import joint_stops_rad
+
+    ids = m.dof_jntid[sim.qvel_adr]  # the stops sim2sim reads from the model it runs: none to be on
+    assert joint_stops_rad(free.mj_model, ids) is None and joint_stops_rad(zero.mj_model, ids).shape == (
+        12,
+        2,
+    )
     assert m.jnt_limited[m.dof_jntid[sim.qvel_adr]].all()  # Menagerie's ranges unless asked
 
 

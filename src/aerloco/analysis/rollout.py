@@ -64,7 +64,7 @@ class SpeedRollout:
             joint_vel=self.joint_vel,
             joint_torque=self.joint_torque,
             joint_leg=self.joint_leg,
-            joint_pos=None if self.qpos is None else self.qpos[..., self.qpos_adr],
+            joint_pos=None if self.qpos is None or self.qpos_adr is None else self.qpos[..., self.qpos_adr],
             joint_stops_rad=self.joint_stops_rad,
         )
 
@@ -153,6 +153,7 @@ def rollout_speeds(
         r.energy_clip_lin_mps,
         r.energy_clip_ang_radps,
     )
+    stops = joint_stops_rad(env.robot.mj_model, env.robot.mj_model.actuator_trnid[:, 0])
     out = []
     for i, v in enumerate(speeds):
         sl = slice(i * envs_per_speed, (i + 1) * envs_per_speed)
@@ -173,7 +174,7 @@ def rollout_speeds(
                 joint_torque=per_env(rec.joint_torque),
                 joint_leg=env.robot.joint_leg,
                 qpos_adr=env.robot.qpos_adr,
-                joint_stops_rad=joint_stops_rad(env.robot.mj_model, env.robot.mj_model.actuator_trnid[:, 0]),
+                joint_stops_rad=stops,
             )
         )
     return out, env.robot

@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -84,7 +84,6 @@ class SimModel:
     leg_geom_ids: np.ndarray  # the robot's other collision geoms except the feet
     floor_geom_id: int
     joint_leg: np.ndarray  # [J] index into foot_geom_ids of the foot each joint moves
-    joint_stops_rad: np.ndarray | None  # [J, 2] where each range constraint acts (`joint_stops_rad`)
 
     @property
     def physics_dt_s(self) -> float:
@@ -230,7 +229,6 @@ def build_sim_model(
             m.dof_armature[sim.qvel_adr] = trained["joint_armature_kg_m2"]
         if trained.get("joint_limits") is False:
             m.jnt_limited[m.dof_jntid[sim.qvel_adr]] = 0
-            sim = replace(sim, joint_stops_rad=None)  # no range constraint, no stop to be on
     return sim
 
 
@@ -305,7 +303,6 @@ def _index(manifest: PolicyManifest, m: mujoco.MjModel, decimation: int) -> SimM
         leg_geom_ids=legs.astype(np.int32),
         floor_geom_id=floor,
         joint_leg=joint_legs(m, m.jnt_bodyid[joint_ids], m.geom_bodyid[feet]),
-        joint_stops_rad=joint_stops_rad(m, joint_ids),
     )
 
 
@@ -443,7 +440,8 @@ def rollout_speed(
         joint_leg=sim.joint_leg,
         qpos=qpos[None],
         qpos_adr=sim.qpos_adr,
-        joint_stops_rad=sim.joint_stops_rad,
+        # From the model as it runs: build_sim_model may have dropped the range constraints.
+        joint_stops_rad=joint_stops_rad(m, m.dof_jntid[sim.qvel_adr]),
     )
     trace = SpeedTrace(
         command_vx=float(command_vx),
