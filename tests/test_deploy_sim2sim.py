@@ -129,10 +129,8 @@ def test_full_model_and_timing(manifest, go2_model):
     from aerloco.analysis.rollout import joint_stops_rad
 
     ids = m.dof_jntid[sim.qvel_adr]  # the stops sim2sim reads from the model it runs: none to be on
-    assert joint_stops_rad(free.mj_model, ids) is None and joint_stops_rad(zero.mj_model, ids).shape == (
-        12,
-        2,
-    )
+    assert joint_stops_rad(free.mj_model, ids) is None
+    assert joint_stops_rad(zero.mj_model, ids).shape == (12, 2)
     assert m.jnt_limited[m.dof_jntid[sim.qvel_adr]].all()  # Menagerie's ranges unless asked
 
 
