@@ -24,6 +24,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-paper-from-energy-5e-3": 0.045,  # energy-5e-3 fine-tuned on the paper preset (NOTES #73)
     "go2-aer-seed-from-energy-5e-3": 0.017,  # energy-5e-3 fine-tuned on the seed preset (NOTES #75)
     "go2-aer-paper-from-aer-seed": 0.023,  # AER seed fine-tuned on the paper preset (NOTES #79)
+    "go2-aer-paper-continued": 0.035,  # go2-aer-paper continued on the GPU to 203 M steps (NOTES #74)
     "go2-aer-paper-ablation-with-energy": 0.034,  # from scratch, 80 M steps, beside the next (NOTES #100)
     "go2-aer-paper-ablation-no-energy": 0.025,  # the same with energy_adaptive at 0
     "go2-velocity": 0.028,  # continued to 165 M steps (README, training runs)
