@@ -27,6 +27,9 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-paper-continued": 0.035,  # go2-aer-paper continued on the GPU to 203 M steps (NOTES #74)
     "go2-aer-paper-ablation-with-energy": 0.034,  # from scratch, 80 M steps, beside the next (NOTES #100)
     "go2-aer-paper-ablation-no-energy": 0.025,  # the same with energy_adaptive at 0
+    "go2-aer-paper-ablation-with-energy-s1": 0.042,  # the pair again with --seed 1 (NOTES #102)
+    "go2-aer-paper-ablation-no-energy-s1": 0.014,
+    "go2-aer-paper-412m": 0.037,  # go2-aer-paper-continued continued a third leg (NOTES #101)
     "go2-velocity": 0.028,  # continued to 165 M steps (README, training runs)
     "go2-velocity-energy-1e-3": 0.031,
     "go2-velocity-energy-5e-3": 0.034,
