@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-paper-ablation-with-energy-s1": 0.042,  # the pair again with --seed 1 (NOTES #102)
     "go2-aer-paper-ablation-no-energy-s1": 0.014,
     "go2-aer-paper-412m": 0.037,  # go2-aer-paper-continued continued a third leg (NOTES #101)
+    "go2-aer-paper-official-obs": 0.050,  # 30-frame history, no base velocity, 196 M steps (NOTES #105)
     "go2-velocity": 0.028,  # continued to 165 M steps (README, training runs)
     "go2-velocity-energy-1e-3": 0.031,
     "go2-velocity-energy-5e-3": 0.034,
@@ -72,6 +74,8 @@ def test_shipped_onnx_matches_the_shipped_weights(name):
     from aerloco.policy import load_policy
 
     policy = load_policy(POLICIES / name)
-    obs = np.random.default_rng(0).normal(size=(8, 48)).astype(np.float32)
+    # The manifest's size, as a deployment reads it: 48 for one Go2 frame, 30 x 45 with the official history.
+    obs_size = json.loads((POLICIES / name / "policy.json").read_text())["observation_size"]
+    obs = np.random.default_rng(0).normal(size=(8, obs_size)).astype(np.float32)
     onnx = onnx_session(POLICIES / name / "policy.onnx").run(["actions"], {"obs": obs})[0]
     np.testing.assert_allclose(onnx, np.asarray(policy.act(obs)), atol=1e-4)

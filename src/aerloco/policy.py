@@ -31,7 +31,7 @@ class Policy:
     iteration: int
 
     def act(self, obs: jax.Array) -> jax.Array:
-        """Deterministic action [..., J] of raw observations [..., 48]."""
+        """Deterministic action [..., J] of raw observations [..., O] (O = 48 for one Go2 frame)."""
         return ppo.deterministic_action(self.params, self.obs_norm, obs)
 
 
