@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -71,12 +70,13 @@ def test_shipped_policy_walks_at_one_metre_per_second(name):
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_onnx_matches_the_shipped_weights(name):
+    from aerloco.deploy.manifest import load_manifest
     from aerloco.deploy.onnx_export import onnx_session
     from aerloco.policy import load_policy
 
     policy = load_policy(POLICIES / name)
     # The manifest's size, as a deployment reads it: 48 for one Go2 frame, 30 x 45 with the official history.
-    obs_size = json.loads((POLICIES / name / "policy.json").read_text())["observation_size"]
+    obs_size = load_manifest(POLICIES / name / "policy.json").observation_size
     obs = np.random.default_rng(0).normal(size=(8, obs_size)).astype(np.float32)
     onnx = onnx_session(POLICIES / name / "policy.onnx").run(["actions"], {"obs": obs})[0]
     np.testing.assert_allclose(onnx, np.asarray(policy.act(obs)), atol=1e-4)
