@@ -18,6 +18,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-paper": 0.030,
     "go2-aer-seed-sigma150-energy2.5": 0.019,
     "go2-aer-seed-sigma150-energy2.5-slow": 0.022,  # the above fine-tuned on slow straight commands
+    "go2-aer-seed-sigma150-energy2.5-slow-share": 0.030,  # the variant from scratch, 30 % slow commands (#70)
     "go2-aer-seed-joints-rand": 0.009,  # fine-tuned with randomised joint damping, in damping-0 physics
     "go2-aer-seed-hip-half": 0.017,  # from scratch with the hip actions halved, 58 M steps
     "go2-aer-seed-slow-share": 0.017,  # from scratch with 30 % slow straight commands, 60 M steps
