@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from mujoco import mjx
 
+from aerloco.analysis.rollout import eval_env_config
 from aerloco.envs.commands import sample_command, widen_ranges
 from aerloco.envs.config import CommandConfig, CurriculumConfig, EnvConfig, RandomizationConfig
 from aerloco.envs.locomotion import LocomotionEnv
@@ -273,6 +274,36 @@ def test_unrandomised_joints_keep_the_physics_constant(go2_model, env):
     # Not replaced at all: the step compiles to the program it was before randomisation existed.
     m = env._model_for(jax.tree.map(lambda x: x[0], memory))
     assert m.dof_damping is env.mx.dof_damping and m.dof_frictionloss is env.mx.dof_frictionloss
+
+
+def test_gravity_offset_reaches_the_physics_and_is_redrawn(go2_model, env):
+    # 0.04 s = 2 control steps between draws.
+    rand = RandomizationConfig(gravity_offset_mps2=1.0, gravity_interval_s=0.04)
+    genv = LocomotionEnv(go2_model, EnvConfig(num_envs=3, randomization=rand), aer_seed())
+    memory = genv.reset(jax.random.PRNGKey(0)).memory
+    offsets = np.asarray(memory.gravity_offset)
+    assert offsets.shape == (3, 3) and (np.abs(offsets) <= 1.0).all() and len(set(offsets[:, 0])) == 3
+    one = jax.tree.map(lambda x: x[1], memory)
+    m = genv._model_for(one)
+    np.testing.assert_allclose(np.asarray(m.opt.gravity), [0, 0, -9.81] + offsets[1], rtol=1e-6)
+    # Lifted clear of the floor, at rest, its servos at their targets: no force but gravity acts, so
+    # every body accelerates with it and the free joint's linear qacc is the offset gravity itself.
+    d = mjx.make_data(m)
+    qpos, q = go2_model.mj_model.qpos0.copy(), go2_model.default_joint_pos_rad
+    qpos[2], qpos[go2_model.qpos_adr] = 1.0, q
+    d = d.replace(qpos=jnp.asarray(qpos), ctrl=jnp.asarray(q), act=jnp.asarray(q[: d.act.shape[0]]))
+    d = jax.jit(mjx.forward)(m, d)
+    np.testing.assert_allclose(np.asarray(d.qacc)[:3], [0, 0, -9.81] + offsets[1], atol=1e-4)
+    # Held for the interval, then redrawn.
+    offset1, timer1 = genv._advance_gravity(one)
+    assert int(one.gravity_timer) == 2 and int(timer1) == 1
+    np.testing.assert_array_equal(np.asarray(offset1), offsets[1])
+    offset2, timer2 = genv._advance_gravity(one._replace(gravity_timer=timer1))
+    assert int(timer2) == 2 and (np.asarray(offset2) != offsets[1]).all()
+    # Off by default: the model's gravity is not replaced, and evaluation turns it off.
+    plain = env._model_for(jax.tree.map(lambda x: x[0], env.reset(jax.random.PRNGKey(0)).memory))
+    assert plain.opt.gravity is env.mx.opt.gravity
+    assert eval_env_config(genv.cfg, 2, 1.0).randomization.gravity_offset_mps2 == 0.0
 
 
 def test_proprioceptive_history_observation(go2_model):

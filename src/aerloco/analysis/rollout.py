@@ -82,8 +82,8 @@ def joint_stops_rad(mj_model, joint_ids: np.ndarray) -> np.ndarray | None:
 
 
 def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConfig:
-    """`env` made deterministic for evaluation: no noise, no pushes, every randomised quantity at its
-    nominal value, commands set per speed and no time-out inside the window."""
+    """`env` made deterministic for evaluation: no noise, no pushes or gravity offsets, every randomised
+    quantity at its nominal value, commands set per speed and no time-out inside the window."""
     r = env.randomization
     mid_friction = 0.5 * (r.friction[0] + r.friction[1])
     return dataclasses.replace(
@@ -105,6 +105,7 @@ def eval_env_config(env: EnvConfig, num_envs: int, duration_s: float) -> EnvConf
             init_base_vel_mps=0.0,
             init_joint_offset_rad=0.0,
             push_enabled=False,
+            gravity_offset_mps2=0.0,
             # The joints of the physics config (training's constant unless --set env.physics... changes it).
             joint_damping_nm_s_per_rad=None,
             joint_frictionloss_nm=None,

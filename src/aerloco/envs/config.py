@@ -73,6 +73,10 @@ class RandomizationConfig:
     push_enabled: bool = False
     push_interval_s: float = 12.0
     push_vel_mps: float = 0.5  # xy kick ~ U(-x, x)
+    # Added to gravity, each world axis ~ U(-x, x) m/s^2, redrawn every interval: a slowly changing
+    # slope and push the policy does not observe (the official AER code: 1.0 every 8 s). 0 = off.
+    gravity_offset_mps2: float = 0.0
+    gravity_interval_s: float = 8.0
     # Passive damping and friction loss of every actuated joint, (low, high); None keeps the physics
     # config's constant. A range from 0 to Menagerie's values (Go2: 2 and 0.2) trains a policy for both.
     joint_damping_nm_s_per_rad: tuple[float, float] | None = None
@@ -121,11 +125,16 @@ class EnvConfig:
             "commands.resample_time_s": c.resample_time_s,
             "curriculum.threshold": k.threshold,
             "randomization.push_interval_s": r.push_interval_s,
+            "randomization.gravity_interval_s": r.gravity_interval_s,
         }.items():
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value}")
         if not k.step_mps >= 0:
             raise ValueError(f"curriculum.step_mps must be >= 0, got {k.step_mps}")
+        if not r.gravity_offset_mps2 >= 0:
+            raise ValueError(
+                f"randomization.gravity_offset_mps2 must be >= 0 m/s^2 (0: off), got {r.gravity_offset_mps2}"
+            )
         for name, bounds in {
             "randomization.joint_damping_nm_s_per_rad": r.joint_damping_nm_s_per_rad,
             "randomization.joint_frictionloss_nm": r.joint_frictionloss_nm,

@@ -43,6 +43,8 @@ class Memory(NamedTuple):
     joint_damping: jax.Array  # [] N m s/rad, every actuated joint
     joint_frictionloss: jax.Array  # [] N m
     push_timer: jax.Array  # [] int32
+    gravity_offset: jax.Array  # [3] m/s^2, world frame
+    gravity_timer: jax.Array  # [] int32 control steps until it is redrawn
     energy_power_w: jax.Array  # [] W, the (filtered) power the energy term charged last step; -1: none yet
 
 
@@ -192,13 +194,19 @@ class LocomotionEnv:
             joint_damping=_uniform(jax.random.fold_in(keys[8], 0), self._damping_bounds),
             joint_frictionloss=_uniform(jax.random.fold_in(keys[8], 1), self._frictionloss_bounds),
             push_timer=jnp.int32(round(r.push_interval_s / self.dt)),
+            gravity_offset=self._gravity_offset(jax.random.fold_in(keys[8], 2)),
+            gravity_timer=jnp.int32(round(r.gravity_interval_s / self.dt)),
             energy_power_w=jnp.float32(-1.0),
         )
         return data, memory
 
+    def _gravity_offset(self, key: jax.Array) -> jax.Array:
+        g = self.cfg.randomization.gravity_offset_mps2
+        return jax.random.uniform(key, (3,), minval=-g, maxval=g)
+
     def _model_for(self, memory: Memory) -> mjx.Model:
         """The shared model with this env's friction, base mass, motor strength and, where randomised,
-        joint damping and friction loss."""
+        joint damping, friction loss and gravity."""
         mx, rb, r = self.mx, self.robot, self.cfg.randomization
         feet = jnp.asarray(rb.foot_geom_ids)
         s = memory.motor_strength
@@ -214,6 +222,8 @@ class LocomotionEnv:
             fields["dof_damping"] = mx.dof_damping.at[self._qvel_adr].set(memory.joint_damping)
         if r.joint_frictionloss_nm is not None:
             fields["dof_frictionloss"] = mx.dof_frictionloss.at[self._qvel_adr].set(memory.joint_frictionloss)
+        if r.gravity_offset_mps2 > 0:
+            fields["opt.gravity"] = mx.opt.gravity + memory.gravity_offset
         return mx.tree_replace(fields)
 
     def _physics(self, m: mjx.Model, data: mjx.Data, target: jax.Array) -> tuple[mjx.Data, jax.Array]:
@@ -347,6 +357,7 @@ class LocomotionEnv:
         new_cmd = commands.sample_command(k_cmd, ranges, self.cfg.commands)
         period = jnp.int32(round(self.cfg.commands.resample_time_s / self.dt))
         push_period = jnp.int32(round(self.cfg.randomization.push_interval_s / self.dt))
+        gravity_offset, gravity_timer = self._advance_gravity(memory)
         return memory._replace(
             key=key,
             command=jnp.where(resample, new_cmd, memory.command),
@@ -359,6 +370,18 @@ class LocomotionEnv:
             foot_contact=contact,
             foot_pos=data.geom_xpos[self.robot.foot_geom_ids],
             push_timer=jnp.where(memory.push_timer <= 0, push_period, memory.push_timer - 1),
+            gravity_offset=gravity_offset,
+            gravity_timer=gravity_timer,
+        )
+
+    def _advance_gravity(self, memory: Memory) -> tuple[jax.Array, jax.Array]:
+        """(offset [3], timer []) one control step on: the offset is redrawn when its timer runs out."""
+        redraw = memory.gravity_timer <= 1
+        period = jnp.int32(round(self.cfg.randomization.gravity_interval_s / self.dt))
+        offset = self._gravity_offset(jax.random.fold_in(memory.key, 3))
+        return (
+            jnp.where(redraw, offset, memory.gravity_offset),
+            jnp.where(redraw, period, memory.gravity_timer - 1),
         )
 
     def _metrics(self, x: RewardInputs, contributions, power, undesired, base_contact, finite) -> dict:
