@@ -29,6 +29,10 @@ CASES = [
         "randomization.joint_damping_nm_s_per_rad must be (low, high) with 0 <= low <= high, got (2.0, 1.0)",
     ),
     (
+        ["train", "--set", "env.randomization.gravity_offset_mps2=-1"],
+        "randomization.gravity_offset_mps2 must be >= 0 m/s^2 (0: off), got -1.0",
+    ),
+    (
         ["train", "--set", "env.observations.history_steps=0"],
         "observations.history_steps must be an integer >= 1, got 0",
     ),
