@@ -376,6 +376,8 @@ class LocomotionEnv:
 
     def _advance_gravity(self, memory: Memory) -> tuple[jax.Array, jax.Array]:
         """(offset [3], timer []) one control step on: the offset is redrawn when its timer runs out."""
+        if not self.cfg.randomization.gravity_offset_mps2 > 0:  # off: no draw in every step
+            return memory.gravity_offset, memory.gravity_timer
         redraw = memory.gravity_timer <= 1
         period = jnp.int32(round(self.cfg.randomization.gravity_interval_s / self.dt))
         offset = self._gravity_offset(jax.random.fold_in(memory.key, 3))
