@@ -106,6 +106,7 @@ CASES = [
     (["train", "--resume", "a", "--init-from", "b"], "--init-from starts a new run; --resume continues one"),
     (["train", "--init-from", "does/not/exist"], "--init-from does/not/exist is not a folder"),
     (["eval", "does/not/exist", "--speeds", "0.5"], "does/not/exist is not a run or policy folder"),
+    (["play", "r/checkpoints/ckpt_000001.npz"], "ckpt_000001.npz is not a run or policy folder, nor a run"),
     (["eval", "x", "--speeds", "0.5,9"], "--speeds [9.0] outside the allowed range [-5.0, 5.0] m/s"),
     (["eval", "x", "--speeds", "1:0.5:-1"], "is not a comma list (0.5,1.0) or start:stop:step"),
     (["eval", "x", "--num-envs", "0"], "--num-envs must be > 0 and finite, got 0"),

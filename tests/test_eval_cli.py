@@ -162,6 +162,39 @@ def test_eval_with_record_publishes_each_runs_training_record_and_no_weights(pol
     assert not (out / policy_dir.name / "config.yaml").exists()
 
 
+def test_one_checkpoint_of_a_run_is_evaluated_and_exported_with_its_record_cut_there(policy_dir, tmp_path):
+    import jax
+
+    from aerloco import checkpoint
+    from aerloco.policy import load_policy
+
+    run = tmp_path / "run7"  # two checkpoints: iteration 3 with halved actor weights, iteration 9
+    (run / "checkpoints").mkdir(parents=True)
+    (run / "config.yaml").write_text((policy_dir / "config.yaml").read_text())
+    policy = load_policy(policy_dir)
+    tree = {"params": policy.params, "obs_norm": policy.obs_norm}
+    halved = dict(tree, params=jax.tree.map(lambda x: 0.5 * x, policy.params))
+    checkpoint.save(run / "checkpoints" / "ckpt_000003.npz", halved, {"iteration": 3})
+    checkpoint.save(run / "checkpoints" / "ckpt_000009.npz", tree, {"iteration": 9})
+    rows = [{"iteration": i, "env_steps": 96 * i, "mean_reward": 0.01 * i} for i in range(1, 10)]
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    early = run / "checkpoints" / "ckpt_000003.npz"
+
+    out = tmp_path / "stages"
+    assert main([*short_eval(early), "--compare", str(run), "--out", str(out), "--with-record"]) == 0
+    assert {p.name for p in out.iterdir() if p.is_dir()} == {"run7-ckpt_000003", "run7"}
+    first, last = (json.loads((out / n / "results.json").read_text()) for n in ("run7-ckpt_000003", "run7"))
+    assert (first["meta"]["iteration"], last["meta"]["iteration"]) == (3, 9)
+    assert first["speeds"][0]["mean_power_w"] != last["speeds"][0]["mean_power_w"]  # other weights rolled
+    recorded = [json.loads(line)["iteration"] for line in (out / "run7-ckpt_000003" / "metrics.jsonl").open()]
+    assert recorded == [1, 2, 3]
+    assert len((out / "run7" / "metrics.jsonl").read_text().splitlines()) == 9
+
+    assert main(["export", str(early), "--out", str(tmp_path / "export")]) == 0
+    assert json.loads((tmp_path / "export" / "policy.json").read_text())["iteration"] == 3
+    assert len((tmp_path / "export" / "metrics.jsonl").read_text().splitlines()) == 3
+
+
 def test_fast_video_leaves_out_shadows_and_reflections(go2_visual, tmp_path):
     from aerloco.analysis.video import render_rollouts
 

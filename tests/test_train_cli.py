@@ -149,6 +149,20 @@ def test_init_from_a_run_starts_from_its_networks_with_a_fresh_optimiser(two_run
         "folder": source.name, "file": "ckpt_000003.npz", "task": "go2-aer", "preset": "seed", "iteration": 3
     }  # fmt: skip
 
+    # One checkpoint file of the run names that checkpoint, not the latest.
+    earlier = source / "checkpoints" / "ckpt_000002.npz"
+    with np.load(earlier) as z:
+        saved = {k: z[k] for k in z.files if k.startswith(networks)}
+    trainer = Trainer(cfg, tmp_path / "warm2", init_from=earlier)
+    started = checkpoint._flatten(
+        {"params": trainer.state.params, "obs_norm": trainer.state.obs_norm,
+         "critic_obs_norm": trainer.state.critic_obs_norm}
+    )  # fmt: skip
+    for k, v in saved.items():
+        np.testing.assert_array_equal(started[k], v, err_msg=k)
+    info = json.loads((tmp_path / "warm2" / "run.json").read_text())["init_from"]
+    assert (info["folder"], info["file"], info["iteration"]) == ("a", "ckpt_000002.npz", 2)
+
     # The command line trains on from there.
     subprocess.run(train_cmd(tmp_path, "cli", 1, "--init-from", str(source)), check=True)
     assert [x["iteration"] for x in rows(tmp_path / "cli")] == [1]

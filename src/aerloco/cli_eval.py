@@ -87,12 +87,15 @@ def _portable_path(path: Path) -> str:
 PHYSICS_PREFIX, REWARD_PREFIX = "env.physics.", "reward."
 
 
-def _check_folder(folder: Path, overrides: tuple[str, ...], reward_of: str | None) -> None:
+POLICY_HELP = "run folder (its latest checkpoint), policy folder, or one checkpoint file of a run"
+
+
+def _check_folder(source: Path, overrides: tuple[str, ...], reward_of: str | None) -> None:
     """A missing folder, bad override or foreign scoring task stops here, before anything is written."""
+    from aerloco.policy import checked_source_folder
     from aerloco.runner import load_config
 
-    if not (folder / "config.yaml").is_file():
-        raise ConfigError(f"{folder} is not a run or policy folder (no config.yaml)")
+    folder = checked_source_folder(source)
     if overrides or reward_of:
         _eval_configs(load_config(folder / "config.yaml"), overrides, reward_of)
 
@@ -125,7 +128,7 @@ def _scoring_task(reward_of: str, robot: str):
 
 
 def evaluate_policy(
-    folder: Path,
+    source: Path,
     speeds: list[float],
     envs_per_speed: int,
     duration_s: float,
@@ -133,21 +136,21 @@ def evaluate_policy(
     overrides: tuple[str, ...] = (),
     reward_of: str | None = None,
 ):
-    """Rollouts and their results at each speed for one policy folder, in its training physics unless
-    `env.physics.KEY=VALUE` overrides change it, scored by its own reward or `reward_of`'s
-    (`TASK:PRESET`), changed by `reward.KEY=VALUE` overrides."""
+    """Rollouts and their results at each speed for one policy (a run or policy folder, or a run's
+    checkpoint file), in its training physics unless `env.physics.KEY=VALUE` overrides change it, scored
+    by its own reward or `reward_of`'s (`TASK:PRESET`), changed by `reward.KEY=VALUE` overrides."""
     import dataclasses
 
     from aerloco.analysis.rollout import rollout_speeds
-    from aerloco.policy import load_policy
+    from aerloco.policy import load_policy, source_name
 
-    policy = load_policy(folder)
+    policy = load_policy(source)
     rolled, scorer = _eval_configs(policy.cfg, overrides, reward_of)
     policy = dataclasses.replace(policy, cfg=rolled)
     rollouts, robot = rollout_speeds(policy, speeds, envs_per_speed, duration_s, reward=scorer.reward)
     mass = robot.total_mass_kg
     results = [r.result(mass, warmup_s) for r in rollouts]
-    name = folder.name
+    name = source_name(source)
     meta = {
         "source": _portable_path(policy.source),
         "iteration": policy.iteration,
@@ -173,6 +176,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
     from aerloco.analysis.plots import plot_gait_diagram
     from aerloco.analysis.report import save_results, write_report
+    from aerloco.policy import source_folder
     from aerloco.record import write_training_record
 
     speeds = parse_speeds(args.speeds)
@@ -189,30 +193,32 @@ def cmd_eval(args: argparse.Namespace) -> int:
                 f"eval --set {item!r}: only {PHYSICS_PREFIX}KEY=VALUE (the physics) and "
                 f"{REWARD_PREFIX}KEY=VALUE (the scoring reward) can change at evaluation"
             )
-    folders = [Path(p) for p in [args.policy, *args.compare]]
-    for f in folders:
-        _check_folder(f, overrides, reward_of)
+    sources = [Path(p) for p in [args.policy, *args.compare]]
+    for source in sources:
+        _check_folder(source, overrides, reward_of)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     console = Console(stderr=True)
     by_policy, diagrams = {}, []
     quiet = getattr(args, "no_progress", False)  # demo reuses this command without the option
-    for folder in track(folders, description="evaluating", console=console, disable=quiet):
+    for source in track(sources, description="evaluating", console=console, disable=quiet):
         name, results, meta, rollouts, cfg = evaluate_policy(
-            folder, speeds, args.num_envs, args.duration, args.warmup, overrides, reward_of
+            source, speeds, args.num_envs, args.duration, args.warmup, overrides, reward_of
         )
         by_policy[name] = results
-        sub = out if len(folders) == 1 else out / name
+        sub = out if len(sources) == 1 else out / name
         sub.mkdir(parents=True, exist_ok=True)
         save_results(sub / "results.json", name, results, meta)
         for r in rollouts:
             title = f"{name} at {r.command_vx:g} m/s"
             png = plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", title)
             diagrams.append((png, f"Footfalls: {title}"))
-        if getattr(args, "with_record", False) and (folder / "checkpoints").is_dir():
-            write_training_record(folder, sub, cfg.task)
+        if getattr(args, "with_record", False) and (source_folder(source) / "checkpoints").is_dir():
+            # A checkpoint's record stops at its iteration: later rows describe a policy not evaluated.
+            last = meta["iteration"] if source.is_file() else None
+            write_training_record(source_folder(source), sub, cfg.task, last_iteration=last)
         _print_table(console, name, results, args.check_tracking)
-        if args.video and len(folders) == 1:
+        if args.video and len(sources) == 1:
             _write_video(cfg, rollouts, Path(args.video), video_size, args.video_quality, console)
     report = write_report(out, by_policy, title="aerloco evaluation", extra_figures=diagrams)
     console.print(f"report: {report}")
@@ -284,13 +290,12 @@ def _print_table(console, name: str, results, threshold: float | None) -> None:
 def cmd_play(args: argparse.Namespace) -> int:
     """Rolls the policy at each speed and writes a video (or replays it in a viewer window)."""
     from aerloco.analysis.rollout import rollout_speeds
-    from aerloco.policy import load_policy
+    from aerloco.policy import checked_source_folder, load_policy
 
     speeds = parse_speeds(args.speeds if args.speeds else str(args.speed))
     _positive("--duration", args.duration)
     video_size = parse_video_size(args.video_size)
-    if not (Path(args.policy) / "config.yaml").is_file():
-        raise ConfigError(f"{args.policy} is not a run or policy folder (no config.yaml)")
+    checked_source_folder(args.policy)
     policy = load_policy(args.policy)
     rollouts, _ = rollout_speeds(policy, speeds, 1, args.duration)
     model = _visual_model(policy.cfg)
@@ -357,7 +362,7 @@ def _add_video_options(parser) -> None:
 
 def add_commands(sub) -> None:
     p = sub.add_parser("play", help="roll a policy at fixed speeds: a video or a viewer window")
-    p.add_argument("policy", metavar="RUN_OR_POLICY")
+    p.add_argument("policy", metavar="RUN_OR_POLICY", help=POLICY_HELP)
     p.add_argument("--speed", type=float, default=1.0, help="forward speed command, m/s")
     p.add_argument("--speeds", help="several speeds in one video: comma list or start:stop:step")
     p.add_argument("--duration", type=float, default=5.0, help="seconds per speed")
@@ -375,7 +380,7 @@ def add_commands(sub) -> None:
     d.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("eval", help="speed sweep: tracking, CoT, gait analysis, plots and report")
-    p.add_argument("policy", metavar="RUN_OR_POLICY")
+    p.add_argument("policy", metavar="RUN_OR_POLICY", help=POLICY_HELP)
     p.add_argument("--speeds", default="0.25:3.0:0.25", help="comma list or start:stop:step, m/s")
     p.add_argument("--num-envs", type=int, default=64, help="envs per speed")
     p.add_argument("--duration", type=float, default=10.0, help="seconds per rollout")

@@ -2,7 +2,7 @@
 
 A run folder (from `aerloco train`) holds `config.yaml` and `checkpoints/`; its latest checkpoint is used,
 else best.npz. A policy folder (e.g. `policies/go2-aer-seed`, written by `aerloco export`) holds `config.yaml`
-and `policy.npz`.
+and `policy.npz`. One checkpoint file of a run (`RUN/checkpoints/ckpt_001250.npz`) names that checkpoint.
 """
 
 from __future__ import annotations
@@ -64,15 +64,43 @@ def policy_file(folder: Path) -> Path:
     raise FileNotFoundError(f"{folder} holds no policy.npz and no checkpoint: not a policy or run folder")
 
 
-def load_policy(folder: str | Path) -> Policy:
+def source_folder(source: str | Path) -> Path:
+    """The run or policy folder `source` names: `source` itself, or the folder of a weights file, a run's
+    for `RUN/checkpoints/ckpt_001250.npz` or `best.npz`."""
+    source = Path(source)
+    if source.suffix != ".npz" or not source.is_file():
+        return source
+    return source.parent.parent if source.parent.name == "checkpoints" else source.parent
+
+
+def checked_source_folder(source: str | Path) -> Path:
+    """`source_folder(source)`, stopping with a one-line error where that folder has no config.yaml."""
+    from aerloco.config import ConfigError
+
+    folder = source_folder(source)
+    if not (folder / "config.yaml").is_file():
+        raise ConfigError(f"{source} is not a run or policy folder, nor a run's checkpoint (no config.yaml)")
+    return folder
+
+
+def source_name(source: str | Path) -> str:
+    """A policy's name in tables, plots and result folders: the folder's, with the checkpoint's stem for
+    one checkpoint of a run (`run7-ckpt_001250`), so that two stages of one run can be compared."""
+    source, folder = Path(source), source_folder(source)
+    return f"{folder.name}-{source.stem}" if source.parent.name == "checkpoints" else folder.name
+
+
+def load_policy(source: str | Path) -> Policy:
+    """The policy in a run or policy folder, or in one of a run's checkpoint files."""
     from aerloco.envs import observations
     from aerloco.robots import ROBOTS
 
-    folder = Path(folder)
+    source = Path(source)
+    folder = source_folder(source)
     if not folder.is_dir():
-        raise FileNotFoundError(f"{folder} is not a folder (expected a run or policy folder)")
+        raise FileNotFoundError(f"{source} is not a folder (expected a run or policy folder or a checkpoint)")
     cfg = load_config(folder / "config.yaml")
-    path = policy_file(folder)
+    path = source if source.is_file() else policy_file(folder)
     robot = ROBOTS[cfg.robot]
     joints = _num_joints(cfg)
     obs_size = observations.policy_size(joints, cfg.env.observations)

@@ -33,11 +33,14 @@ def portable_run_info(info: dict) -> dict:
     return info
 
 
-def write_training_record(source: Path, out: Path, title: str, copy_config: bool = True) -> list[Path]:
+def write_training_record(
+    source: Path, out: Path, title: str, copy_config: bool = True, last_iteration: int | None = None
+) -> list[Path]:
     """Writes `source`'s training record into `out` and returns the files written.
 
-    The curves are drawn from every row of `source`'s metrics.jsonl, the copy keeps RECORD_ROWS of them.
-    Writing a folder's record into itself only redraws its curves: its files are already the record.
+    The curves are drawn from every row of `source`'s metrics.jsonl up to `last_iteration` (all where
+    None), the copy keeps RECORD_ROWS of them. Writing a folder's record into itself only redraws its
+    curves: its files are already the record.
     """
     from aerloco.analysis.plots import plot_training_curves
     from aerloco.checkpoint import atomic_write_bytes
@@ -46,6 +49,8 @@ def write_training_record(source: Path, out: Path, title: str, copy_config: bool
     written: list[Path] = []
     in_place = source.resolve() == out.resolve()
     rows = read_rows(source / "metrics.jsonl")
+    if last_iteration is not None:
+        rows = [r for r in rows if r.get("iteration", 0) <= last_iteration]
     if not in_place:
         if copy_config and (source / "config.yaml").is_file():
             atomic_write_bytes(out / "config.yaml", (source / "config.yaml").read_bytes())

@@ -114,10 +114,13 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
     experiment (other reward, commands or physics) that starts from a trained policy. A policy folder keeps
     no critic normaliser; a fresh one holds the first rollout's statistics from the second iteration on.
     """
-    from aerloco.policy import POLICY_FILE, policy_file
+    from aerloco.policy import POLICY_FILE, policy_file, source_folder
 
+    given, folder = folder, source_folder(folder)
     if not folder.is_dir():
-        raise FileNotFoundError(f"--init-from {folder} is not a folder (expected a run or policy folder)")
+        raise FileNotFoundError(
+            f"--init-from {given} is not a folder (expected a run or policy folder, or a run's checkpoint)"
+        )
     source = load_config(folder / "config.yaml")
     if source.robot != cfg.robot:
         raise ConfigError(f"--init-from {folder} is a {source.robot} policy; this run trains the {cfg.robot}")
@@ -126,7 +129,7 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
             f"--init-from {folder} has ppo.empirical_normalization={source.ppo.empirical_normalization}; "
             "this run needs the same"
         )
-    path = policy_file(folder)
+    path = given if given.is_file() else policy_file(folder)
     template = {"params": state.params, "obs_norm": state.obs_norm}
     if path.name != POLICY_FILE:  # a run's checkpoint, which also keeps the critic normaliser
         template["critic_obs_norm"] = state.critic_obs_norm

@@ -6,6 +6,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from aerloco.cli_eval import POLICY_HELP
 from aerloco.config import ConfigError
 
 # Above this |onnxruntime - JAX| the export is reported as wrong rather than as float32 noise.
@@ -14,18 +15,16 @@ EXPORT_TOLERANCE = 1e-4
 
 def cmd_export(args: argparse.Namespace) -> int:
     from aerloco.deploy.onnx_export import export_onnx, max_export_error
-    from aerloco.policy import load_policy
+    from aerloco.policy import checked_source_folder, load_policy
 
-    folder = Path(args.policy)
-    if not (folder / "config.yaml").is_file():
-        raise ConfigError(f"{folder} is not a run or policy folder (no config.yaml)")
-    policy = load_policy(folder)
+    folder = checked_source_folder(args.policy)
+    policy = load_policy(args.policy)
     onnx_path, json_path = export_onnx(policy, args.out)
     error = max_export_error(policy, onnx_path)
     print(f"exported {policy.source} (iteration {policy.iteration})")
     print(f"onnx: {onnx_path}")
     print(f"manifest: {json_path}")
-    for path in _publish(policy, folder, Path(args.out)):
+    for path in _publish(policy, folder, Path(args.out), one_checkpoint=Path(args.policy).is_file()):
         print(f"wrote {path}")
     print(f"max |onnxruntime - jax| on random observations: {error:.2e}")
     if not error < EXPORT_TOLERANCE:
@@ -34,15 +33,18 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
-def _publish(policy, source: Path, out: Path) -> list[Path]:
+def _publish(policy, source: Path, out: Path, one_checkpoint: bool) -> list[Path]:
     """Makes `out` a policy folder too (policy.npz + config.yaml, for eval, play and demo) and keeps a
-    run's training record beside it: metrics.jsonl, run.json and the training curves."""
+    run's training record beside it: metrics.jsonl, run.json and the training curves, up to the
+    policy's iteration where it is `one_checkpoint` of the run."""
     from aerloco.policy import save_policy
     from aerloco.record import write_training_record
 
     written = [save_policy(out, policy), out / "config.yaml"]
+    last = policy.iteration if one_checkpoint else None
     # config.yaml is save_policy's: the policy's own, whatever file the source folder holds.
-    return written + write_training_record(source, out, policy.cfg.task, copy_config=False)
+    record = write_training_record(source, out, policy.cfg.task, copy_config=False, last_iteration=last)
+    return written + record
 
 
 def _check_sim2sim_args(args: argparse.Namespace) -> None:
@@ -104,7 +106,7 @@ def add_commands(sub) -> None:
     p = sub.add_parser(
         "export", help="write policy.onnx (normaliser folded in) and policy.json for deployment"
     )
-    p.add_argument("policy", metavar="RUN_OR_POLICY", help="run folder (latest checkpoint) or policy folder")
+    p.add_argument("policy", metavar="RUN_OR_POLICY", help=POLICY_HELP)
     p.add_argument("--out", required=True, metavar="DIR", help="folder to write policy.onnx and policy.json")
     p.set_defaults(func=cmd_export)
 
