@@ -125,6 +125,13 @@ def test_sigkill_between_checkpoints_then_resume(tmp_path):
     )
 
 
+def networks_of(trainer) -> dict:
+    """The trainer's actor, critic and normalisers, flattened to a checkpoint's keys."""
+    state = trainer.state
+    tree = {"params": state.params, "obs_norm": state.obs_norm, "critic_obs_norm": state.critic_obs_norm}
+    return checkpoint._flatten(tree)
+
+
 def test_init_from_a_run_starts_from_its_networks_with_a_fresh_optimiser(two_runs, tmp_path):
     from aerloco.runner import Trainer, load_config
 
@@ -134,10 +141,7 @@ def test_init_from_a_run_starts_from_its_networks_with_a_fresh_optimiser(two_run
         saved = {k: z[k] for k in z.files if k.startswith(networks)}
     cfg = load_config(source / "config.yaml")
     trainer = Trainer(cfg, tmp_path / "warm", init_from=source)
-    started = checkpoint._flatten(
-        {"params": trainer.state.params, "obs_norm": trainer.state.obs_norm,
-         "critic_obs_norm": trainer.state.critic_obs_norm}
-    )  # fmt: skip
+    started = networks_of(trainer)
     assert started.keys() == saved.keys()
     for k, v in saved.items():
         np.testing.assert_array_equal(started[k], v, err_msg=k)
@@ -153,11 +157,7 @@ def test_init_from_a_run_starts_from_its_networks_with_a_fresh_optimiser(two_run
     earlier = source / "checkpoints" / "ckpt_000002.npz"
     with np.load(earlier) as z:
         saved = {k: z[k] for k in z.files if k.startswith(networks)}
-    trainer = Trainer(cfg, tmp_path / "warm2", init_from=earlier)
-    started = checkpoint._flatten(
-        {"params": trainer.state.params, "obs_norm": trainer.state.obs_norm,
-         "critic_obs_norm": trainer.state.critic_obs_norm}
-    )  # fmt: skip
+    started = networks_of(Trainer(cfg, tmp_path / "warm2", init_from=earlier))
     for k, v in saved.items():
         np.testing.assert_array_equal(started[k], v, err_msg=k)
     info = json.loads((tmp_path / "warm2" / "run.json").read_text())["init_from"]

@@ -213,10 +213,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
             title = f"{name} at {r.command_vx:g} m/s"
             png = plot_gait_diagram(r.contacts, r.dt_s, sub / f"gait_diagram_{r.command_vx:g}.png", title)
             diagrams.append((png, f"Footfalls: {title}"))
-        if getattr(args, "with_record", False) and (source_folder(source) / "checkpoints").is_dir():
+        folder = source_folder(source)
+        if getattr(args, "with_record", False) and (folder / "checkpoints").is_dir():
             # A checkpoint's record stops at its iteration: later rows describe a policy not evaluated.
             last = meta["iteration"] if source.is_file() else None
-            write_training_record(source_folder(source), sub, cfg.task, last_iteration=last)
+            write_training_record(folder, sub, cfg.task, last_iteration=last)
         _print_table(console, name, results, args.check_tracking)
         if args.video and len(sources) == 1:
             _write_video(cfg, rollouts, Path(args.video), video_size, args.video_quality, console)

@@ -107,8 +107,9 @@ def _restore(state: ppo.TrainState, saved: dict) -> ppo.TrainState:
     )
 
 
-def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[ppo.TrainState, dict]:
-    """`state` with the networks (actor, std, critic) and normalisers of the policy in `folder`.
+def warm_start(state: ppo.TrainState, cfg: TaskConfig, init_from: Path) -> tuple[ppo.TrainState, dict]:
+    """`state` with the networks (actor, std, critic) and normalisers of the policy `init_from` names: a
+    run or policy folder, or one checkpoint file of a run.
 
     Optimiser, learning rate, iteration, command ranges and curriculum stay fresh: the new run is a new
     experiment (other reward, commands or physics) that starts from a trained policy. A policy folder keeps
@@ -116,10 +117,11 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
     """
     from aerloco.policy import POLICY_FILE, policy_file, source_folder
 
-    given, folder = folder, source_folder(folder)
+    folder = source_folder(init_from)
     if not folder.is_dir():
         raise FileNotFoundError(
-            f"--init-from {given} is not a folder (expected a run or policy folder, or a run's checkpoint)"
+            f"--init-from {init_from} is not a folder "
+            "(expected a run or policy folder, or a run's checkpoint)"
         )
     source = load_config(folder / "config.yaml")
     if source.robot != cfg.robot:
@@ -129,7 +131,7 @@ def warm_start(state: ppo.TrainState, cfg: TaskConfig, folder: Path) -> tuple[pp
             f"--init-from {folder} has ppo.empirical_normalization={source.ppo.empirical_normalization}; "
             "this run needs the same"
         )
-    path = given if given.is_file() else policy_file(folder)
+    path = init_from if init_from.is_file() else policy_file(folder)
     template = {"params": state.params, "obs_norm": state.obs_norm}
     if path.name != POLICY_FILE:  # a run's checkpoint, which also keeps the critic normaliser
         template["critic_obs_norm"] = state.critic_obs_norm
