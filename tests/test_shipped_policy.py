@@ -35,6 +35,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-paper-official-obs": 0.050,  # 30-frame history, no base velocity, 196 M steps (NOTES #105)
     "go2-aer-paper-official-obs-joints-rand": 0.049,  # the above fine-tuned with randomised joints (#106)
     "go2-aer-paper-gravity": 0.037,  # from scratch with the official gravity offsets, walks at 0.5 m/s (#113)
+    "go2-aer-paper-gravity-steep-flat": 0.043,  # the above at 3 m/s^2 then flat, 288 M steps (#127-#129)
     "go2-velocity": 0.028,  # continued to 165 M steps (README, training runs)
     "go2-velocity-energy-1e-3": 0.031,
     "go2-velocity-energy-5e-3": 0.034,
