@@ -125,6 +125,13 @@ CASES = [
         ["eval", "x", "--set", "ppo.learning_rate=1"],
         "only env.physics.KEY=VALUE (the physics) and reward.KEY=VALUE",
     ),
+    (
+        ["compare", "does/not/exist", "x"],
+        "no results file at does/not/exist (give a results.json or a folder",
+    ),
+    (["compare", "x", "y", "--range", "fast"], "--range 'fast' is not LOW:HIGH in m/s, e.g. 0.5:2.5"),
+    (["compare", "x", "y", "--range", "2:1"], "--range '2:1': LOW and HIGH must be finite with LOW <= HIGH"),
+    (["compare", "x", "y", "--max-error", "0"], "--max-error must be > 0 m/s and finite, got 0.0"),
 ]
 
 

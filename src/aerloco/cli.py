@@ -1,4 +1,4 @@
-"""`aerloco` command line: train, eval, play, export, sim2sim, demo.
+"""`aerloco` command line: train, eval, compare, play, export, sim2sim, demo.
 
 Bad input ends with one line `aerloco: error: ...` and exit code 2, before anything is written.
 """
@@ -11,7 +11,7 @@ import sys
 import time
 from pathlib import Path
 
-from aerloco import cli_eval
+from aerloco import cli_compare, cli_eval
 from aerloco.config import ConfigError, apply_overrides
 from aerloco.deploy import cli as deploy_cli
 
@@ -120,6 +120,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_train(sub)
     cli_eval.add_commands(sub)
+    cli_compare.add_commands(sub)
     deploy_cli.add_commands(sub)
     return parser
 

@@ -290,7 +290,10 @@ def load_results(path: str | os.PathLike[str]) -> PolicyResults:
     Returns:
         :class:`PolicyResults`. Raises ``ValueError`` when the layout is not the expected one.
     """
-    doc = json.loads(Path(path).read_text())
+    try:
+        doc = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not a results file, not JSON ({err})") from None
     missing = {"policy", "speeds"} - set(doc) if isinstance(doc, dict) else {"policy", "speeds"}
     if missing:
         raise ValueError(f"{path}: not a results file, missing keys {sorted(missing)}")

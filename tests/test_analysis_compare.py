@@ -1,0 +1,87 @@
+"""CoT against a reference from two results files: same command, same measured speed, both tracking."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from aerloco.analysis.compare import compare_cot, counted, misses
+from aerloco.analysis.gait import GaitStats
+from aerloco.analysis.report import SpeedResult, save_results
+from aerloco.cli import main
+
+TROT = GaitStats("trot", (0.6,) * 4, 0.6, 2.0, (0.0, 0.5, 0.5, 0.0), (1.0,) * 4, (2.0,) * 4, 10, 0.1)
+
+
+def speed(command: float, measured: float, cot: float, survival: float = 1.0) -> SpeedResult:
+    error = abs(measured - command)
+    return SpeedResult(command, measured, error, survival, 0.0, cot, TROT)
+
+
+# The reference tracks exactly: its CoT curve over measured speed is (0.5, 0.30), (1.0, 0.32), (1.5, 0.36).
+REFERENCE = [speed(0.5, 0.5, 0.30), speed(1.0, 1.0, 0.32), speed(1.5, 1.5, 0.36)]
+POLICY = [
+    speed(0.5, 0.45, 0.27),  # slower than the reference's slowest measured speed: no reading there
+    speed(1.0, 0.9, 0.33),
+    speed(1.5, 1.5, 0.30, survival=0.5),  # a fall: the speed does not count
+]
+
+
+def test_same_command_and_same_measured_speed_readings():
+    slow, mid, fell = compare_cot(POLICY, REFERENCE)
+    assert mid.change == pytest.approx(0.33 / 0.32 - 1)  # +3.125 %
+    # The reference at 0.9 m/s: 0.30 + (0.32 - 0.30) * (0.9 - 0.5) / (1.0 - 0.5) = 0.316.
+    assert mid.reference_cot_at_measured == pytest.approx(0.316)
+    assert mid.change_at_measured == pytest.approx(0.33 / 0.316 - 1)
+    assert slow.change == pytest.approx(0.27 / 0.30 - 1)
+    assert math.isnan(slow.reference_cot_at_measured)
+    assert slow.both_track and mid.both_track and not fell.both_track
+
+
+def test_only_speeds_where_both_track_inside_the_range_are_judged():
+    comparisons = compare_cot(POLICY, REFERENCE)
+    kept = counted(comparisons, 0.5, 1.5)
+    assert [c.command_vx for c in kept] == [0.5, 1.0]
+    assert [c.command_vx for c in misses(kept)] == [1.0]
+    assert [c.command_vx for c in misses(kept, at_measured=True)] == [1.0]  # no reading at 0.5: no miss
+    assert [c.command_vx for c in counted(comparisons, 0.75, 1.5)] == [1.0]
+
+
+def test_a_tracking_bound_tighter_than_the_error_drops_the_speed():
+    # The policy's error at 1.0 m/s is 0.1 m/s; the reference's is 0.
+    assert not compare_cot(POLICY, REFERENCE, max_error_mps=0.05)[1].both_track
+    assert compare_cot(POLICY, REFERENCE, max_error_mps=0.15)[1].both_track
+
+
+@pytest.fixture
+def files(tmp_path):
+    policy = save_results(tmp_path / "policy" / "results.json", "aer", POLICY)
+    reference = save_results(tmp_path / "baseline.json", "velocity", REFERENCE)
+    return policy.parent, reference
+
+
+def test_compare_command_prints_the_misses_and_checks(files, capsys):
+    policy, reference = files
+    assert main(["compare", str(policy), str(reference), "--range", "0.5:1.5"]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "not below the reference at every speed from 0.5 to 1.5 m/s where both track: above at 1 (+3.1 %)"
+        in out
+    )
+    assert "at the same measured speed above at 1 (+4.4 %)" in out  # 0.33 / 0.316 - 1 = +4.43 %
+    assert main(["compare", str(policy), str(reference), "--range", "0.5:1.5", "--check"]) == 1
+    assert main(["compare", str(policy), str(reference), "--range", "0.5:0.5", "--check"]) == 0
+    assert (
+        "below the reference at every speed from 0.5 to 0.5 m/s where both track (1)"
+        in capsys.readouterr().out
+    )
+
+
+def test_compare_refuses_a_file_that_is_not_results_in_one_line(files, tmp_path, capsys):
+    policy, _ = files
+    bad = tmp_path / "notes.json"
+    bad.write_text("speeds: none")
+    assert main(["compare", str(policy), str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"aerloco: error: {bad}: not a results file, not JSON") and "\n" not in err
