@@ -1,5 +1,6 @@
-"""Evaluation analysis: cost of transport, gait statistics and labels, plots, HTML report."""
+"""Evaluation analysis: cost of transport, gait statistics and labels, plots, HTML report, comparisons."""
 
+from aerloco.analysis.compare import CotComparison, compare_cot
 from aerloco.analysis.cot import SpeedRunSummary, cost_of_transport, summarise_speed_run
 from aerloco.analysis.gait import (
     FEET,
@@ -26,6 +27,7 @@ from aerloco.analysis.report import (
 )
 
 __all__ = [
+    "CotComparison",
     "FEET",
     "GAIT_LABELS",
     "GaitStats",
@@ -35,6 +37,7 @@ __all__ = [
     "SpeedRunSummary",
     "classify_gait",
     "clean_contacts",
+    "compare_cot",
     "cost_of_transport",
     "duty_factors",
     "foot_stride_frequency_hz",
