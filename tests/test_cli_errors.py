@@ -131,7 +131,7 @@ CASES = [
     ),
     (["compare", "x", "y", "--range", "fast"], "--range 'fast' is not LOW:HIGH in m/s, e.g. 0.5:2.5"),
     (["compare", "x", "y", "--range", "2:1"], "--range '2:1': LOW and HIGH must be finite with LOW <= HIGH"),
-    (["compare", "x", "y", "--max-error", "0"], "--max-error must be > 0 m/s and finite, got 0.0"),
+    (["compare", "x", "y", "--max-error", "0"], "--max-error must be > 0 and finite, got 0.0"),
 ]
 
 

@@ -6,6 +6,7 @@ import argparse
 import math
 from pathlib import Path
 
+from aerloco.cli_eval import _positive
 from aerloco.config import ConfigError
 
 
@@ -33,12 +34,10 @@ def _pct(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{100 * x:+.1f} %"
 
 
-def _cot(x: float) -> str:
-    return "n/a" if not math.isfinite(x) else f"{x:.3f}"
-
-
 def _print_table(console, title: str, comparisons) -> None:
     from rich.table import Table
+
+    from aerloco.analysis.report import _fmt
 
     table = Table(title=title)
     for col in (
@@ -56,10 +55,10 @@ def _print_table(console, title: str, comparisons) -> None:
         table.add_row(
             f"{c.command_vx:.2f}",
             f"{c.measured_vx:.3f}",
-            _cot(c.cot),
-            _cot(c.reference_cot),
+            _fmt(c.cot, 3),
+            _fmt(c.reference_cot, 3),
             _pct(c.change),
-            _cot(c.reference_cot_at_measured),
+            _fmt(c.reference_cot_at_measured, 3),
             _pct(c.change_at_measured),
             "yes" if c.both_track else "no",
         )
@@ -88,8 +87,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from aerloco.analysis.compare import compare_cot, counted
     from aerloco.analysis.report import load_results
 
-    if not 0 < args.max_error < math.inf:
-        raise ConfigError(f"--max-error must be > 0 m/s and finite, got {args.max_error}")
+    _positive("--max-error", args.max_error)
     low, high = parse_range(args.range) if args.range else (-math.inf, math.inf)
     policy = load_results(results_file(args.results))
     reference = load_results(results_file(args.reference))
@@ -113,7 +111,7 @@ def add_commands(sub) -> None:
         type=float,
         default=0.15,  # the project's tracking requirement (analysis.compare.DEFAULT_MAX_ERROR_MPS)
         metavar="M_PER_S",
-        help="a speed counts where both track within this error with no fall (default 0.15)",
+        help="a speed counts where both track within this error with no fall (default %(default)s)",
     )
     p.add_argument(
         "--check", action="store_true", help="exit 1 unless the policy is the cheaper at every counted speed"
