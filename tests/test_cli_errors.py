@@ -25,6 +25,10 @@ CASES = [
         "commands.slow_forward_fraction must be in [0, 1], got 1.5",
     ),
     (
+        ["train", "--set", "env.commands.slow_forward_min_mps=1.5"],
+        "commands.slow_forward_min_mps and slow_forward_max_mps must satisfy 0 <= min < max, got 1.5 and 1.0",
+    ),
+    (
         ["train", "--set", "env.randomization.joint_damping_nm_s_per_rad=[2, 1]"],
         "randomization.joint_damping_nm_s_per_rad must be (low, high) with 0 <= low <= high, got (2.0, 1.0)",
     ),

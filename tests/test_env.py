@@ -231,6 +231,23 @@ def test_slow_forward_share_of_commands():
     assert not ((uniform[:, 1] == 0.0) & (uniform[:, 2] == 0.0)).any()
 
 
+def test_forward_share_in_a_band_of_speeds():
+    ranges = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
+    keys = jax.random.split(jax.random.PRNGKey(0), 4000)
+    band = CommandConfig(
+        standing_fraction=0.0, slow_forward_fraction=1.0, slow_forward_min_mps=0.75, slow_forward_max_mps=1.5
+    )
+    cmd = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, band)))(keys))
+    assert (cmd[:, 1:] == 0.0).all()
+    # U(0.75, 1.5) over 4,000 draws: P(no draw within 0.01 of an end) = (1 - 0.01 / 0.75)^4000 < 1e-23.
+    assert 0.75 <= cmd[:, 0].min() < 0.76 and 1.49 < cmd[:, 0].max() <= 1.5
+    # A zero low end keeps the draws of before the band existed: 0 + (hi - 0) * u is hi * u exactly.
+    from_zero = CommandConfig(standing_fraction=0.0, slow_forward_fraction=1.0, slow_forward_max_mps=1.5)
+    low = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, from_zero)))(keys[:100]))
+    u = (cmd[:100, 0] - 0.75) / 0.75
+    np.testing.assert_allclose(low[:, 0], 1.5 * u, rtol=0, atol=1e-5)
+
+
 def test_step_keeps_the_state_types_of_reset(env, step):
     # A leaf that changes dtype or weak type between reset and step makes every jitted consumer of the
     # state (the training iteration) compile twice; the "nonfinite" metric once came out weakly typed.

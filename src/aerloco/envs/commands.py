@@ -18,14 +18,16 @@ def sample_command(key: jax.Array, ranges: jax.Array, cfg: CommandConfig) -> jax
     """[3] command (v_x, v_y in m/s, w_z in rad/s).
 
     Zero with probability `cfg.standing_fraction`; otherwise, with probability
-    `cfg.slow_forward_fraction`, (U(0, slow_forward_max_mps), 0, 0); otherwise uniform in `ranges` [3, 2].
+    `cfg.slow_forward_fraction`, (U(slow_forward_min_mps, slow_forward_max_mps), 0, 0); otherwise uniform
+    in `ranges` [3, 2].
     """
     k_u, k_s = jax.random.split(key)
     u = jax.random.uniform(k_u, (3,))
     command = ranges[:, 0] + u * (ranges[:, 1] - ranges[:, 0])
     if cfg.slow_forward_fraction > 0.0:  # a Python branch: without it the draws are those of before
         k_f, k_v = jax.random.split(jax.random.fold_in(key, 1))
-        slow = jnp.array([cfg.slow_forward_max_mps * jax.random.uniform(k_v), 0.0, 0.0])
+        lo, hi = cfg.slow_forward_min_mps, cfg.slow_forward_max_mps  # lo = 0 gives the draws of before
+        slow = jnp.array([lo + (hi - lo) * jax.random.uniform(k_v), 0.0, 0.0])
         command = jnp.where(jax.random.uniform(k_f) < cfg.slow_forward_fraction, slow, command)
     return jnp.where(jax.random.uniform(k_s) < cfg.standing_fraction, jnp.zeros(3), command)
 

@@ -17,9 +17,11 @@ class CommandConfig:
     lin_vel_y_mps: tuple[float, float] = (-1.0, 1.0)
     ang_vel_z_radps: tuple[float, float] = (-1.0, 1.0)
     standing_fraction: float = 0.02  # share of envs given a zero command
-    # Share of the other commands that are straight ahead at a low speed, v_x ~ U(0, slow_forward_max_mps)
-    # with v_y = w_z = 0: the uniform ranges, once widened, rarely ask for a slow straight walk.
+    # Share of the other commands that are straight ahead, v_x ~ U(slow_forward_min_mps,
+    # slow_forward_max_mps) with v_y = w_z = 0: the uniform ranges, once widened, rarely ask for a slow
+    # straight walk, or for any one band of straight-ahead speeds.
     slow_forward_fraction: float = 0.0
+    slow_forward_min_mps: float = 0.0
     slow_forward_max_mps: float = 1.0
 
 
@@ -151,8 +153,11 @@ class EnvConfig:
             raise ValueError(
                 f"observations.history_steps must be an integer >= 1, got {self.observations.history_steps}"
             )
-        if c.slow_forward_max_mps <= 0:
-            raise ValueError(f"commands.slow_forward_max_mps must be > 0, got {c.slow_forward_max_mps}")
+        if not 0 <= c.slow_forward_min_mps < c.slow_forward_max_mps:
+            raise ValueError(
+                "commands.slow_forward_min_mps and slow_forward_max_mps must satisfy 0 <= min < max, "
+                f"got {c.slow_forward_min_mps} and {c.slow_forward_max_mps}"
+            )
 
     @property
     def control_dt_s(self) -> float:
