@@ -216,34 +216,41 @@ def test_curriculum_widens_and_clamps():
     assert bool((widen_ranges(ranges, 3.0, 3.0, off) == ranges).all())
 
 
+# v_x -1 to 3 m/s, v_y -1 to 1 m/s, w_z -1 to 1 rad/s: the full range the share is drawn beside.
+WIDE_RANGES = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
+
+
+def _commands(cfg: CommandConfig, keys: jax.Array) -> np.ndarray:
+    """[len(keys), 3] commands drawn over WIDE_RANGES."""
+    return np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, WIDE_RANGES, cfg)))(keys))
+
+
 def test_slow_forward_share_of_commands():
-    ranges = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
     cfg = CommandConfig(standing_fraction=0.0, slow_forward_fraction=0.25, slow_forward_max_mps=0.8)
     keys = jax.random.split(jax.random.PRNGKey(0), 8000)
-    cmd = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, cfg)))(keys))
+    cmd = _commands(cfg, keys)
     slow = (cmd[:, 1] == 0.0) & (cmd[:, 2] == 0.0)  # a uniform draw is never exactly 0 on both axes
     # Binomial(8000, 0.25): standard deviation 39 commands, so +-0.02 is four of them.
     assert abs(slow.mean() - 0.25) < 0.02
     assert cmd[slow, 0].min() >= 0.0 and cmd[slow, 0].max() <= 0.8
     assert cmd[~slow, 0].max() > 2.5  # the rest still spans the ranges
-    none = CommandConfig(standing_fraction=0.0)
-    uniform = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, none)))(keys[:500]))
+    uniform = _commands(CommandConfig(standing_fraction=0.0), keys[:500])
     assert not ((uniform[:, 1] == 0.0) & (uniform[:, 2] == 0.0)).any()
 
 
 def test_forward_share_in_a_band_of_speeds():
-    ranges = jnp.array([[-1.0, 3.0], [-1.0, 1.0], [-1.0, 1.0]])
     keys = jax.random.split(jax.random.PRNGKey(0), 4000)
     band = CommandConfig(
         standing_fraction=0.0, slow_forward_fraction=1.0, slow_forward_min_mps=0.75, slow_forward_max_mps=1.5
     )
-    cmd = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, band)))(keys))
+    cmd = _commands(band, keys)
     assert (cmd[:, 1:] == 0.0).all()
     # U(0.75, 1.5) over 4,000 draws: P(no draw within 0.01 of an end) = (1 - 0.01 / 0.75)^4000 < 1e-23.
     assert 0.75 <= cmd[:, 0].min() < 0.76 and 1.49 < cmd[:, 0].max() <= 1.5
     # A zero low end keeps the draws of before the band existed: 0 + (hi - 0) * u is hi * u exactly.
+    # The same keys give the same u; recovering u from the band's draws rounds, hence the atol.
     from_zero = CommandConfig(standing_fraction=0.0, slow_forward_fraction=1.0, slow_forward_max_mps=1.5)
-    low = np.asarray(jax.jit(jax.vmap(lambda k: sample_command(k, ranges, from_zero)))(keys[:100]))
+    low = _commands(from_zero, keys[:100])
     u = (cmd[:100, 0] - 0.75) / 0.75
     np.testing.assert_allclose(low[:, 0], 1.5 * u, rtol=0, atol=1e-5)
 
