@@ -109,7 +109,9 @@ def add_commands(sub) -> None:
     p.add_argument(
         "--max-error",
         type=float,
-        default=0.15,  # the project's tracking requirement (analysis.compare.DEFAULT_MAX_ERROR_MPS)
+        # analysis.compare.DEFAULT_MAX_ERROR_MPS, the project's tracking requirement, as a literal: importing
+        # the analysis package to build the parser would make every command start 0.4 s slower.
+        default=0.15,
         metavar="M_PER_S",
         help="a speed counts where both track within this error with no fall (default %(default)s)",
     )
