@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from aerloco.analysis.compare import compare_cot, counted, misses
+from aerloco.analysis.compare import compare_cot, counted, misses, spread
 from aerloco.analysis.gait import GaitStats
 from aerloco.analysis.report import SpeedResult, save_results
 from aerloco.cli import main
@@ -26,6 +26,10 @@ POLICY = [
     speed(1.0, 0.9, 0.33),
     speed(1.5, 1.5, 0.30, survival=0.5),  # a fall: the speed does not count
 ]
+
+
+# A second seed that tracks everywhere: changes -0.2, -0.1 and +0.05 at 0.5, 1.0 and 1.5 m/s.
+SECOND = [speed(0.5, 0.5, 0.24), speed(1.0, 1.0, 0.288), speed(1.5, 1.5, 0.378)]
 
 
 def test_same_command_and_same_measured_speed_readings():
@@ -52,6 +56,23 @@ def test_a_tracking_bound_tighter_than_the_error_drops_the_speed():
     # The policy's error at 1.0 m/s is 0.1 m/s; the reference's is 0.
     assert not compare_cot(POLICY, REFERENCE, max_error_mps=0.05)[1].both_track
     assert compare_cot(POLICY, REFERENCE, max_error_mps=0.15)[1].both_track
+
+
+def test_spread_sums_up_each_speed_over_the_policies_that_track_there():
+    at_05, at_10, at_15 = spread([compare_cot(POLICY, REFERENCE), compare_cot(SECOND, REFERENCE)], 0.5, 1.5)
+    assert at_05.changes == pytest.approx((0.27 / 0.30 - 1, -0.2))  # (-0.1, -0.2)
+    assert at_05.mean == pytest.approx(-0.15) and at_05.cheaper == 2
+    assert at_10.changes == pytest.approx((0.03125, -0.1))
+    assert (at_10.lowest, at_10.highest, at_10.cheaper) == (pytest.approx(-0.1), pytest.approx(0.03125), 1)
+    # POLICY falls at 1.5 m/s, so only SECOND counts there.
+    assert at_15.changes == pytest.approx((0.05,)) and at_15.policies == 2 and at_15.cheaper == 0
+    assert at_15.reference_cot == 0.36
+    assert [s.command_vx for s in spread([compare_cot(SECOND, REFERENCE)], 0.75, 1.5)] == [1.0, 1.5]
+
+
+def test_spread_of_a_speed_no_policy_tracks_is_empty_not_an_error():
+    (fell,) = spread([compare_cot(POLICY, REFERENCE)], 1.5, 1.5)
+    assert fell.changes == () and math.isnan(fell.mean) and math.isnan(fell.lowest) and fell.cheaper == 0
 
 
 @pytest.fixture
@@ -85,3 +106,24 @@ def test_compare_refuses_a_file_that_is_not_results_in_one_line(files, tmp_path,
     assert main(["compare", str(policy), str(bad)]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith(f"aerloco: error: {bad}: not a results file, not JSON") and "\n" not in err
+
+
+def test_compare_several_policies_prints_each_verdict_the_spread_and_the_count(files, tmp_path, capsys):
+    policy, reference = files
+    second = save_results(tmp_path / "second" / "results.json", "aer-s1", SECOND).parent
+    argv = ["compare", str(policy), str(second), str(reference)]
+    assert main([*argv, "--range", "0.5:1.5"]) == 0
+    out = capsys.readouterr().out
+    verdict = (
+        "not below the reference at every speed from 0.5 to 1.5 m/s where both track: above at 1.5 (+5.0 %)"
+    )
+    assert f"{second}: {verdict}" in out
+    assert "0 of 2 below the reference at every speed from 0.5 to 1.5 m/s where both track" in out
+    assert "-15.0 %" in out and "1 of 2" in out  # the mean at 0.5 m/s; counted at 1.5 m/s
+    assert main([*argv, "--range", "0.5:1.5", "--check"]) == 1
+    assert main([*argv, "--range", "0.5:0.5", "--check"]) == 0
+    assert "2 of 2 below the reference at every speed from 0.5 to 0.5 m/s" in capsys.readouterr().out
+    assert main(argv) == 0  # no --range: every speed of the sweep is judged
+    assert (
+        "0 of 2 below the reference at every speed of the sweep where both track" in capsys.readouterr().out
+    )

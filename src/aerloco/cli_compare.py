@@ -1,4 +1,4 @@
-"""The `compare` command: one results.json's CoT against another's, per speed, without simulating."""
+"""The `compare` command: results.json files' CoT against a reference's, per speed, without simulating."""
 
 from __future__ import annotations
 
@@ -65,10 +65,15 @@ def _print_table(console, title: str, comparisons) -> None:
     console.print(table)
 
 
+def _span(low: float, high: float) -> str:
+    """How a verdict names the judged speeds: all of them where no --range was given."""
+    return "of the sweep" if math.isinf(low) and math.isinf(high) else f"from {low:g} to {high:g} m/s"
+
+
 def _verdict(kept, low: float, high: float) -> tuple[bool, str]:
     from aerloco.analysis.compare import misses
 
-    span = f"from {low:g} to {high:g} m/s"
+    span = _span(low, high)
     if not kept:
         return False, f"no speed {span} where both track"
     above = misses(kept)
@@ -80,30 +85,69 @@ def _verdict(kept, low: float, high: float) -> tuple[bool, str]:
     return False, f"not below the reference at every speed {span} where both track: above at {listed}{tail}"
 
 
+def _print_spread(console, title: str, spreads) -> None:
+    from rich.table import Table
+
+    from aerloco.analysis.report import _fmt
+
+    table = Table(title=title)
+    for col in ("cmd m/s", "ref CoT", "counted", "cheaper", "mean change", "lowest", "highest"):
+        table.add_column(col, justify="right")
+    for s in spreads:
+        table.add_row(
+            f"{s.command_vx:.2f}",
+            _fmt(s.reference_cot, 3),
+            f"{len(s.changes)} of {s.policies}",
+            f"{s.cheaper} of {len(s.changes)}",
+            _pct(s.mean),
+            _pct(s.lowest),
+            _pct(s.highest),
+        )
+    console.print(table)
+
+
 def cmd_compare(args: argparse.Namespace) -> int:
-    """Prints the per-speed table and whether the policy is the cheaper at every counted speed."""
+    """Prints the per-speed table and whether each policy is the cheaper at every counted speed.
+
+    With one policy, its table; with several (seeds), each one's verdict and the spread per speed.
+    """
     from rich.console import Console
 
-    from aerloco.analysis.compare import compare_cot, counted
+    from aerloco.analysis.compare import compare_cot, counted, spread
     from aerloco.analysis.report import load_results
 
     _positive("--max-error", args.max_error)
     low, high = parse_range(args.range) if args.range else (-math.inf, math.inf)
-    policy = load_results(results_file(args.results))
+    policies = [load_results(results_file(p)) for p in args.results]
     reference = load_results(results_file(args.reference))
-    comparisons = compare_cot(policy.speeds, reference.speeds, args.max_error)
+    per_policy = [compare_cot(p.speeds, reference.speeds, args.max_error) for p in policies]
     console = Console()
-    _print_table(console, f"{policy.policy} against {reference.policy}", comparisons)
-    below, line = _verdict(counted(comparisons, low, high), low, high)
-    console.print(line, highlight=False, soft_wrap=True)  # one line, for grep
-    return 1 if args.check and not below else 0
+    verdicts = [_verdict(counted(cs, low, high), low, high) for cs in per_policy]
+    if len(policies) == 1:
+        _print_table(console, f"{policies[0].policy} against {reference.policy}", per_policy[0])
+        console.print(verdicts[0][1], highlight=False, soft_wrap=True)  # one line, for grep
+    else:
+        for path, (_, line) in zip(args.results, verdicts, strict=True):
+            console.print(f"{path}: {line}", highlight=False, soft_wrap=True)
+        _print_spread(
+            console, f"{len(policies)} policies against {reference.policy}", spread(per_policy, low, high)
+        )
+        passed = f"{sum(below for below, _ in verdicts)} of {len(policies)}"
+        line = f"{passed} below the reference at every speed {_span(low, high)} where both track"
+        console.print(line, highlight=False, soft_wrap=True)
+    return 1 if args.check and not all(below for below, _ in verdicts) else 0
 
 
 def add_commands(sub) -> None:
     p = sub.add_parser(
-        "compare", help="CoT of one results.json against another's, per speed (reads results, no simulation)"
+        "compare", help="CoT of results.json files against a reference's, per speed (no simulation)"
     )
-    p.add_argument("results", metavar="RESULTS", help="results.json of the policy, or its folder")
+    p.add_argument(
+        "results",
+        metavar="RESULTS",
+        nargs="+",
+        help="results.json of the policy, or its folder; several (seeds) for their spread per speed",
+    )
     p.add_argument("reference", metavar="REFERENCE", help="results.json of the reference, or its folder")
     p.add_argument("--range", metavar="LOW:HIGH", help="commanded speeds to judge, m/s (default: all)")
     p.add_argument(
@@ -116,6 +160,8 @@ def add_commands(sub) -> None:
         help="a speed counts where both track within this error with no fall (default %(default)s)",
     )
     p.add_argument(
-        "--check", action="store_true", help="exit 1 unless the policy is the cheaper at every counted speed"
+        "--check",
+        action="store_true",
+        help="exit 1 unless every policy is the cheaper at every counted speed",
     )
     p.set_defaults(func=cmd_compare)

@@ -1,4 +1,4 @@
-"""One policy's cost of transport against a reference's, speed by speed, from their results files.
+"""Policies' cost of transport against a reference's, speed by speed, from their results files.
 
 Two readings per commanded speed:
 - at the same command: the two CoTs as evaluated;
@@ -6,7 +6,8 @@ Two readings per commanded speed:
   changes with speed, and a policy that runs slower than commanded would otherwise be held against the
   reference at a speed it did not reach.
 A speed counts only where both track (no fall, tracking error under a bound), as in the requirement
-"CoT below the baseline at every speed where both track".
+"CoT below the baseline at every speed where both track". Several policies (the seeds of one command)
+are summed up per speed by :func:`spread`, since one seed's pass or miss says little on its own.
 """
 
 from __future__ import annotations
@@ -88,9 +89,73 @@ def compare_cot(
 
 def counted(comparisons: Sequence[CotComparison], low_mps: float, high_mps: float) -> list[CotComparison]:
     """The speeds from ``low_mps`` to ``high_mps`` (inclusive) where both track."""
-    return [c for c in comparisons if c.both_track and low_mps - 1e-9 <= c.command_vx <= high_mps + 1e-9]
+    return [c for c in comparisons if c.both_track and _in_range(c.command_vx, low_mps, high_mps)]
+
+
+def _in_range(command_vx: float, low_mps: float, high_mps: float) -> bool:
+    return low_mps - 1e-9 <= command_vx <= high_mps + 1e-9
 
 
 def misses(comparisons: Sequence[CotComparison], at_measured: bool = False) -> list[CotComparison]:
     """Those of ``comparisons`` where the policy is not the cheaper (a ``nan`` reading is not a miss)."""
     return [c for c in comparisons if (c.change_at_measured if at_measured else c.change) >= 0.0]
+
+
+@dataclass(frozen=True)
+class SpeedSpread:
+    """Several policies against one reference at one commanded speed.
+
+    Attributes:
+        command_vx: commanded forward speed, m/s.
+        reference_cot: the reference's CoT at this command.
+        changes: ``cot / reference_cot - 1`` of each policy that tracks here with the reference, in the
+            order the policies were given.
+        policies: how many policies were given.
+    """
+
+    command_vx: float
+    reference_cot: float
+    changes: tuple[float, ...]
+    policies: int
+
+    @property
+    def cheaper(self) -> int:
+        """How many of the counted policies are below the reference here."""
+        return sum(c < 0.0 for c in self.changes)
+
+    @property
+    def mean(self) -> float:
+        """Mean change over the counted policies (``nan`` where none counts)."""
+        return float(np.mean(self.changes)) if self.changes else math.nan
+
+    @property
+    def lowest(self) -> float:
+        return min(self.changes, default=math.nan)
+
+    @property
+    def highest(self) -> float:
+        return max(self.changes, default=math.nan)
+
+
+def spread(
+    per_policy: Sequence[Sequence[CotComparison]], low_mps: float, high_mps: float
+) -> list[SpeedSpread]:
+    """One :class:`SpeedSpread` per commanded speed from ``low_mps`` to ``high_mps`` that any policy has.
+
+    Args:
+        per_policy: each policy's :func:`compare_cot` against the same reference.
+    """
+    by_speed: dict[float, list[CotComparison]] = {}
+    for comparisons in per_policy:
+        for c in comparisons:
+            if _in_range(c.command_vx, low_mps, high_mps):
+                by_speed.setdefault(round(c.command_vx, 6), []).append(c)
+    return [
+        SpeedSpread(
+            command_vx=v,
+            reference_cot=cs[0].reference_cot,
+            changes=tuple(c.change for c in cs if c.both_track),
+            policies=len(per_policy),
+        )
+        for v, cs in sorted(by_speed.items())
+    ]
