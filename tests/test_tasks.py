@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from aerloco.analysis.rollout import rollout_speeds
-from aerloco.config import apply_overrides, valid_keys
+from aerloco.config import ConfigError, apply_overrides, valid_keys
 from aerloco.envs.observations import critic_size, policy_size
 from aerloco.policy import Policy
 from aerloco.policy import _template as policy_template
@@ -47,6 +47,20 @@ def test_overrides_reach_nested_fields_and_keep_types():
         cfg.reward.weights["energy_adaptive"], float
     )
     assert "env.physics.solver_iterations" in valid_keys(cfg)
+
+
+def test_a_related_pair_of_overrides_passes_in_either_order_and_is_checked_at_the_end():
+    low, high = "env.commands.slow_forward_min_mps=1.75", "env.commands.slow_forward_max_mps=2.5"
+    for order in ([low, high], [high, low]):  # min 1.75 is above the default max of 1.0 until max is set
+        commands = apply_overrides(make_task("go2-aer"), order).env.commands
+        assert (commands.slow_forward_min_mps, commands.slow_forward_max_mps) == (1.75, 2.5)
+    back = "env.commands.slow_forward_max_mps=1.5"
+    with pytest.raises(ConfigError) as err:
+        apply_overrides(make_task("go2-aer"), [high, low, back, "ppo.learning_rate=5e-4"])
+    assert str(err.value) == (
+        f"{high}, {low}, {back}: commands.slow_forward_min_mps and slow_forward_max_mps must satisfy"
+        " 0 <= min < max, got 1.75 and 1.5"
+    )  # the overrides under the failing env config, not the PPO one
 
 
 def test_each_task_simulates_with_its_robots_newton_iterations():

@@ -6,6 +6,7 @@ values are parsed as YAML (`1e-3`, `[0, 2.5]`, `true`) and checked against the f
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import types
 import typing
@@ -58,7 +59,12 @@ def valid_keys(cfg: Any, prefix: str = "") -> list[str]:
 
 
 def apply_overrides(cfg: Any, overrides: list[str]) -> Any:
-    """A copy of `cfg` with each `key=value` applied, in order."""
+    """A copy of `cfg` with each `key=value` applied, in order, then checked as a whole.
+
+    Keys and types are checked as each override is applied; the dataclasses' own checks run once, after
+    the last, because some relate two fields (`slow_forward_min_mps < slow_forward_max_mps`) and the
+    order of the overrides must not decide whether a valid pair passes.
+    """
     for item in overrides:
         key, sep, raw = item.partition("=")
         if not sep or not key:
@@ -68,7 +74,25 @@ def apply_overrides(cfg: Any, overrides: list[str]) -> Any:
         except yaml.YAMLError:
             raise ConfigError(f"value of {key!r} is not valid YAML: {raw!r}") from None
         cfg = _set(cfg, key.split("."), value, key, cfg)
+    if overrides:
+        _check(cfg, "", overrides)
     return cfg
+
+
+def _check(node: Any, path: str, overrides: list[str]) -> None:
+    """Runs every `__post_init__` of `node`'s tree, innermost first, naming the overrides under a failure."""
+    for f in dataclasses.fields(node):
+        child = getattr(node, f.name)
+        if dataclasses.is_dataclass(child):
+            _check(child, f"{path}{f.name}.", overrides)
+    post_init = getattr(node, "__post_init__", None)
+    if post_init is None:
+        return
+    try:
+        post_init()
+    except (TypeError, ValueError) as err:
+        named = [item for item in overrides if item.startswith(path)]
+        raise ConfigError(f"{', '.join(named)}: {err}") from None
 
 
 def _set(node: Any, parts: list[str], value: Any, key: str, root: Any) -> Any:
@@ -87,10 +111,10 @@ def _set(node: Any, parts: list[str], value: Any, key: str, root: Any) -> Any:
         new = _set(current, rest, value, key, root)
     else:
         new = _coerce(typing.get_type_hints(type(node))[name], value, key)
-    try:
-        return dataclasses.replace(node, **{name: new})
-    except (TypeError, ValueError) as err:
-        raise ConfigError(f"{key}={value!r}: {err}") from None
+    # A copy without `__post_init__`: the whole config is checked once, after the last override.
+    out = copy.copy(node)
+    object.__setattr__(out, name, new)
+    return out
 
 
 def _coerce(hint: Any, value: Any, key: str) -> Any:
