@@ -34,13 +34,22 @@ def _pct(x: float) -> str:
     return "n/a" if not math.isfinite(x) else f"{100 * x:+.1f} %"
 
 
-def _print_table(console, title: str, comparisons) -> None:
+def _print_rows(console, title: str, columns: tuple[str, ...], rows) -> None:
+    """One right-aligned rich table of already formatted cells."""
     from rich.table import Table
 
+    table = Table(title=title)
+    for col in columns:
+        table.add_column(col, justify="right")
+    for row in rows:
+        table.add_row(*row)
+    console.print(table)
+
+
+def _print_table(console, title: str, comparisons) -> None:
     from aerloco.analysis.report import _fmt
 
-    table = Table(title=title)
-    for col in (
+    columns = (
         "cmd m/s",
         "v_x m/s",
         "CoT",
@@ -49,10 +58,9 @@ def _print_table(console, title: str, comparisons) -> None:
         "ref CoT at this v_x",
         "change at v_x",
         "both track",
-    ):
-        table.add_column(col, justify="right")
-    for c in comparisons:
-        table.add_row(
+    )
+    rows = (
+        (
             f"{c.command_vx:.2f}",
             f"{c.measured_vx:.3f}",
             _fmt(c.cot, 3),
@@ -62,7 +70,9 @@ def _print_table(console, title: str, comparisons) -> None:
             _pct(c.change_at_measured),
             "yes" if c.both_track else "no",
         )
-    console.print(table)
+        for c in comparisons
+    )
+    _print_rows(console, title, columns, rows)
 
 
 def _span(low: float, high: float) -> str:
@@ -86,15 +96,11 @@ def _verdict(kept, low: float, high: float) -> tuple[bool, str]:
 
 
 def _print_spread(console, title: str, spreads) -> None:
-    from rich.table import Table
-
     from aerloco.analysis.report import _fmt
 
-    table = Table(title=title)
-    for col in ("cmd m/s", "ref CoT", "counted", "cheaper", "mean change", "lowest", "highest"):
-        table.add_column(col, justify="right")
-    for s in spreads:
-        table.add_row(
+    columns = ("cmd m/s", "ref CoT", "counted", "cheaper", "mean change", "lowest", "highest")
+    rows = (
+        (
             f"{s.command_vx:.2f}",
             _fmt(s.reference_cot, 3),
             f"{len(s.changes)} of {s.policies}",
@@ -103,7 +109,9 @@ def _print_spread(console, title: str, spreads) -> None:
             _pct(s.lowest),
             _pct(s.highest),
         )
-    console.print(table)
+        for s in spreads
+    )
+    _print_rows(console, title, columns, rows)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
