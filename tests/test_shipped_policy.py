@@ -20,6 +20,7 @@ MEASURED_ERROR_AT_1_MPS = {
     "go2-aer-seed-sigma150-energy2.5-slow": 0.022,  # the above fine-tuned on slow straight commands
     "go2-aer-seed-sigma150-energy2.5-slow-share": 0.030,  # the variant from scratch, 30 % slow commands (#70)
     "go2-aer-seed-sigma150-energy2.5-slow-share-joints-rand": 0.027,  # the above, randomised joints (#109)
+    "go2-aer-seed-sigma150-energy2.5-slow-share-leg": 0.020,  # #140's seed 2 with #143's second leg (#147)
     "go2-aer-seed-joints-rand": 0.009,  # fine-tuned with randomised joint damping, in damping-0 physics
     "go2-aer-seed-hip-half": 0.017,  # from scratch with the hip actions halved, 58 M steps
     "go2-aer-seed-slow-share": 0.017,  # from scratch with 30 % slow straight commands, 60 M steps
