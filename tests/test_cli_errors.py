@@ -14,7 +14,10 @@ CASES = [
         "unknown task 'go2-fly'; allowed: ['anymal-c-aer', 'anymal-c-velocity', 'go1-aer', 'go1-velocity', "
         "'go2-aer', 'go2-velocity']",
     ),
-    (["train", "--preset", "fast"], "unknown preset 'fast' for the aer tasks; allowed: ['paper', 'seed']"),
+    (
+        ["train", "--preset", "fast"],
+        "unknown preset 'fast' for the aer tasks; allowed: ['paper', 'seed', 'variant']",
+    ),
     (["train", "--task", "go2-velocity", "--preset", "energy-x"], "allowed: plain, energy-<w>"),
     (["train", "--set", "ppo.learnin_rate=1e-3"], "unknown config key 'ppo.learnin_rate'; valid keys:"),
     (["train", "--set", "ppo.learning_rate=fast"], "ppo.learning_rate must be float, got 'fast'"),

@@ -124,3 +124,25 @@ def test_only_the_floored_anymal_baseline_starts_at_half_the_action_std():
     }  # fmt: skip
     cfg = apply_overrides(make_task("anymal-c-velocity"), ["ppo.init_noise_std=1.0"])
     assert cfg.ppo.init_noise_std == 1.0
+
+
+def test_the_variant_preset_is_the_seed_preset_with_the_shipped_variants_four_overrides():
+    # The command every `go2-aer-seed-sigma150-energy2.5-slow-share*` policy was trained with (NOTES #70).
+    shipped = apply_overrides(
+        make_task("go2-aer", "seed"),
+        [
+            "reward.energy_sigma_lin=150",
+            "reward.weights.energy_adaptive=2.5",
+            "env.commands.slow_forward_fraction=0.3",
+            "env.commands.slow_forward_max_mps=1.0",
+        ],
+    )
+    variant = make_task("go2-aer", "variant")
+    assert variant.preset == "variant" and variant.reward.weights["energy_adaptive"] == 2.5
+    assert (variant.env, variant.reward, variant.ppo, variant.run) == (
+        shipped.env,
+        shipped.reward,
+        shipped.ppo,
+        shipped.run,
+    )
+    assert make_task("go2-aer", "seed").env.commands.slow_forward_fraction == 0.0  # seed keeps none

@@ -84,7 +84,7 @@ def _add_train(sub) -> None:
         "--task",
         help="<robot>-aer or <robot>-velocity (default go2-aer); an unknown name lists them all",
     )
-    p.add_argument("--preset", help="*-aer: seed (default) | paper; *-velocity: plain | energy-<w>")
+    p.add_argument("--preset", help="*-aer: seed (default) | paper | variant; *-velocity: plain | energy-<w>")
     p.add_argument("--num-envs", type=int)
     p.add_argument("--max-iterations", type=int)
     p.add_argument("--seed", type=int)

@@ -1,7 +1,9 @@
 """Task registry: a task name plus a preset gives a complete `TaskConfig` (robot, env, reward, PPO, run).
 
 Tasks:
-  <robot>-aer       presets `seed` (the Isaac Lab tutorial's weights) and `paper` (the official code's)
+  <robot>-aer       presets `seed` (the Isaac Lab tutorial's weights), `paper` (the official code's) and
+                    `variant` (seed with a stronger energy term and a share of slow commands: the AER
+                    reward whose Go2 policies spend less than the velocity baseline, NOTES #70, #140)
   <robot>-velocity  presets `plain` (the robot's Isaac Lab flat velocity reward, no energy term) and
                     `energy-<w>`: the same plus a fixed penalty -w * sum|tau qdot| (w per watt), e.g.
                     `energy-2e-4`.
@@ -12,7 +14,7 @@ about three times the Go2's mass: the energy scales are `reward.energy_sigma_lin
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from aerloco.envs.config import EnvConfig
 from aerloco.rewards import presets
@@ -98,6 +100,13 @@ TASKS: dict[str, tuple[str, str, tuple[str, ...], Callable[[str, str], RewardCon
 }
 
 
+# Command mixes that are part of a preset: `variant` sends 30 % of the commands straight ahead at
+# U(0, 1) m/s, which the widening uniform ranges rarely ask for (NOTES #49, #70).
+PRESET_COMMANDS: dict[str, dict[str, float]] = {
+    "variant": {"slow_forward_fraction": 0.3, "slow_forward_max_mps": 1.0},
+}
+
+
 # Initial action std where PPO's default 1.0 gives nothing to learn from: under the ANYmal C velocity
 # task's floored reward almost every step of a std-1 policy scores 0 (NOTES #22), and on a GPU at 4,096
 # envs the std then grew to 2.7 on the entropy bonus in 23 M steps (NOTES #54); at 0.5 it learns.
@@ -110,10 +119,12 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
         raise ValueError(f"unknown task {task!r}; allowed: {sorted(TASKS)}")
     robot, default, _, reward = TASKS[task]
     preset = preset or default
+    reward_cfg = reward(preset, robot)  # raises first on a preset the task does not have
     spec = ROBOTS[robot]
     env = EnvConfig(physics=spec.physics, hip_action_scale_factor=spec.hip_action_scale_factor)
+    env = replace(env, commands=replace(env.commands, **PRESET_COMMANDS.get(preset, {})))
     ppo = PPOConfig(init_noise_std=INIT_NOISE_STD.get(task, PPOConfig.init_noise_std))
-    return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward(preset, robot), ppo=ppo)
+    return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward_cfg, ppo=ppo)
 
 
 def build_env(cfg: TaskConfig):

@@ -1,7 +1,10 @@
 """Reward presets as factory functions: AER `seed` (the Isaac Lab tutorial), AER `paper` (the official
-code) and the additive velocity-tracking baseline with an optional fixed energy penalty."""
+code), AER `variant` (seed with a stronger energy term) and the additive velocity-tracking baseline with
+an optional fixed energy penalty."""
 
 from __future__ import annotations
+
+from dataclasses import replace
 
 from aerloco.rewards.compose import RewardConfig
 
@@ -53,6 +56,14 @@ def aer_paper() -> RewardConfig:
         sigma_aux=0.02,  # walk-these-ways' sigma_rew_neg, applied to dt-scaled penalties
         soft_joint_limit_factor=0.9,  # legged_gym's soft_dof_pos_limit
     )
+
+
+def aer_variant() -> RewardConfig:
+    """Seed's weights with the energy term at weight 2.5 and 150 W per m/s of |v_x| (seed: 0.5 and
+    1,000). At seed's scale R_en ~ exp(-0.15 CoT) on the Go2, which hardly tells gaits apart; near m g
+    per m/s it is ~ exp(-CoT) (NOTES #12, #18). `tasks.PRESET_COMMANDS` adds its slow commands (#70)."""
+    seed = aer_seed()
+    return replace(seed, weights={**seed.weights, "energy_adaptive": 2.5}, energy_sigma_lin=150.0)
 
 
 def velocity(energy_weight_per_w: float = 0.0) -> RewardConfig:
@@ -111,4 +122,4 @@ ANYMAL_C_VELOCITY_WEIGHTS = {
 }
 
 
-PRESETS = {"seed": aer_seed, "paper": aer_paper}
+PRESETS = {"seed": aer_seed, "paper": aer_paper, "variant": aer_variant}
