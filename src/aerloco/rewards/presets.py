@@ -60,8 +60,9 @@ def aer_paper() -> RewardConfig:
 
 def aer_variant() -> RewardConfig:
     """Seed's weights with the energy term at weight 2.5 and 150 W per m/s of |v_x| (seed: 0.5 and
-    1,000). At seed's scale R_en ~ exp(-0.15 CoT) on the Go2, which hardly tells gaits apart; near m g
-    per m/s it is ~ exp(-CoT) (NOTES #12, #18). `tasks.PRESET_COMMANDS` adds its slow commands (#70)."""
+    1,000). At seed's scale R_en ~ exp(-0.15 CoT) on the Go2, which hardly tells gaits apart; at the
+    Go2's m g (149 N) it is ~ exp(-CoT) (NOTES #12, #18), so scale 150 with a heavier robot's mass.
+    `tasks.PRESET_COMMANDS` adds its slow commands (NOTES #70)."""
     seed = aer_seed()
     return replace(seed, weights={**seed.weights, "energy_adaptive": 2.5}, energy_sigma_lin=150.0)
 
