@@ -1,5 +1,6 @@
 """Every registered task builds, resets and steps without non-finite values; overrides and presets."""
 
+from dataclasses import replace
 from pathlib import Path
 
 import jax
@@ -139,10 +140,5 @@ def test_the_variant_preset_is_the_seed_preset_with_the_shipped_variants_four_ov
     )
     variant = make_task("go2-aer", "variant")
     assert variant.preset == "variant" and variant.reward.weights["energy_adaptive"] == 2.5
-    assert (variant.env, variant.reward, variant.ppo, variant.run) == (
-        shipped.env,
-        shipped.reward,
-        shipped.ppo,
-        shipped.run,
-    )
+    assert replace(variant, preset="seed") == shipped  # every other field, task and robot included
     assert make_task("go2-aer", "seed").env.commands.slow_forward_fraction == 0.0  # seed keeps none

@@ -14,9 +14,9 @@ about three times the Go2's mass: the energy scales are `reward.energy_sigma_lin
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
-from aerloco.envs.config import EnvConfig
+from aerloco.envs.config import CommandConfig, EnvConfig
 from aerloco.rewards import presets
 from aerloco.rewards.compose import RewardConfig
 from aerloco.rl.ppo import PPOConfig
@@ -121,8 +121,11 @@ def make_task(task: str, preset: str | None = None) -> TaskConfig:
     preset = preset or default
     reward_cfg = reward(preset, robot)  # raises first on a preset the task does not have
     spec = ROBOTS[robot]
-    env = EnvConfig(physics=spec.physics, hip_action_scale_factor=spec.hip_action_scale_factor)
-    env = replace(env, commands=replace(env.commands, **PRESET_COMMANDS.get(preset, {})))
+    env = EnvConfig(
+        physics=spec.physics,
+        hip_action_scale_factor=spec.hip_action_scale_factor,
+        commands=CommandConfig(**PRESET_COMMANDS.get(preset, {})),
+    )
     ppo = PPOConfig(init_noise_std=INIT_NOISE_STD.get(task, PPOConfig.init_noise_std))
     return TaskConfig(task=task, preset=preset, robot=robot, env=env, reward=reward_cfg, ppo=ppo)
 
