@@ -142,3 +142,13 @@ def test_the_variant_preset_is_the_seed_preset_with_the_shipped_variants_four_ov
     assert variant.preset == "variant" and variant.reward.weights["energy_adaptive"] == 2.5
     assert replace(variant, preset="seed") == shipped  # every other field, task and robot included
     assert make_task("go2-aer", "seed").env.commands.slow_forward_fraction == 0.0  # seed keeps none
+
+
+def test_the_train_help_names_every_registered_preset():
+    # cli.py writes the --preset help by hand, so that `aerloco --help` need not import jax to list them.
+    from aerloco.cli import build_parser
+
+    train = build_parser()._subparsers._group_actions[0].choices["train"]
+    (help_text,) = [a.help for a in train._actions if "--preset" in a.option_strings]
+    for preset in {p for _, _, allowed, _ in TASKS.values() for p in allowed}:
+        assert preset in help_text, preset
