@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from aerloco.analysis.compare import compare_cot, counted, misses, spread
+from aerloco.analysis.compare import POOLS, compare_cot, counted, misses, pooled_reference, spread
 from aerloco.analysis.gait import GaitStats
 from aerloco.analysis.report import SpeedResult, save_results
 from aerloco.cli import main
@@ -127,3 +127,42 @@ def test_compare_several_policies_prints_each_verdict_the_spread_and_the_count(f
     assert (
         "0 of 2 below the reference at every speed of the sweep where both track" in capsys.readouterr().out
     )
+
+
+# A cheaper second seed of the reference, which falls at 1.5 m/s: CoT 0.26 and 0.30 at 0.5 and 1.0 m/s.
+REFERENCE_S1 = [speed(0.5, 0.5, 0.26), speed(1.0, 0.96, 0.30), speed(1.5, 1.5, 0.30, survival=0.75)]
+
+
+def test_pooled_reference_takes_the_mean_or_the_cheapest_seed_and_tracks_only_where_all_do():
+    mean = pooled_reference([REFERENCE, REFERENCE_S1], "mean")
+    assert [r.cot for r in mean] == pytest.approx([0.28, 0.31, 0.33])  # (0.30 + 0.26) / 2, ...
+    assert mean[1].measured_vx == pytest.approx(0.98) and mean[1].tracking_error == pytest.approx(0.04)
+    assert [r.survival for r in mean] == [1.0, 1.0, 0.75]  # seed 1's fall at 1.5 m/s is the pool's
+    cheapest = pooled_reference([REFERENCE, REFERENCE_S1], "cheapest")
+    assert [(r.cot, r.measured_vx) for r in cheapest] == [(0.26, 0.5), (0.30, 0.96), (0.30, 1.5)]
+    # A command one seed lacks is left out; one seed pools to itself.
+    assert [r.command_vx for r in pooled_reference([REFERENCE, REFERENCE_S1[:2]])] == [0.5, 1.0]
+    assert pooled_reference([REFERENCE], "cheapest") == REFERENCE
+    with pytest.raises(ValueError, match="pool 'median' is not one of mean, cheapest"):
+        pooled_reference([REFERENCE], "median")
+
+
+def test_compare_against_the_reference_seeds_pooled(files, tmp_path, capsys):
+    policy, reference = files
+    seed1 = save_results(tmp_path / "baseline-s1.json", "velocity-s1", REFERENCE_S1)
+    argv = ["compare", str(policy), str(reference), "--reference-seeds", str(seed1), "--range", "0.5:0.5"]
+    # POLICY's 0.27 at 0.5 m/s: below the mean 0.28 (-3.6 %), above the cheapest seed's 0.26 (+3.8 %).
+    assert main([*argv, "--check"]) == 0
+    assert "against the mean of 2 seeds of velocity" in capsys.readouterr().out
+    assert main([*argv, "--pool", "cheapest", "--check"]) == 1
+    assert "above at 0.5 (+3.8 %)" in capsys.readouterr().out
+    assert main(["compare", str(policy), str(reference), "--reference-seeds", str(tmp_path / "none")]) == 2
+    assert capsys.readouterr().err.startswith(f"aerloco: error: no results file at {tmp_path / 'none'}")
+
+
+def test_the_pool_choices_are_the_analysis_packages():
+    from aerloco.cli import build_parser
+
+    compare = build_parser()._subparsers._group_actions[0].choices["compare"]
+    (pool,) = [a for a in compare._actions if "--pool" in a.option_strings]
+    assert tuple(pool.choices) == POOLS

@@ -118,28 +118,32 @@ def cmd_compare(args: argparse.Namespace) -> int:
     """Prints the per-speed table and whether each policy is the cheaper at every counted speed.
 
     With one policy, its table; with several (seeds), each one's verdict and the spread per speed.
+    With --reference-seeds, against the reference's seeds pooled per speed (`pooled_reference`).
     """
     from rich.console import Console
 
-    from aerloco.analysis.compare import compare_cot, counted, spread
+    from aerloco.analysis.compare import compare_cot, counted, pooled_reference, spread
     from aerloco.analysis.report import load_results
 
     _positive("--max-error", args.max_error)
     low, high = parse_range(args.range) if args.range else (-math.inf, math.inf)
     policies = [load_results(results_file(p)) for p in args.results]
-    reference = load_results(results_file(args.reference))
-    per_policy = [compare_cot(p.speeds, reference.speeds, args.max_error) for p in policies]
+    seeds = [load_results(results_file(p)) for p in [args.reference, *args.reference_seeds]]
+    name = seeds[0].policy
+    reference = seeds[0].speeds
+    if len(seeds) > 1:
+        name = f"the {args.pool} of {len(seeds)} seeds of {name}"
+        reference = pooled_reference([s.speeds for s in seeds], args.pool)
+    per_policy = [compare_cot(p.speeds, reference, args.max_error) for p in policies]
     console = Console()
     verdicts = [_verdict(counted(cs, low, high), low, high) for cs in per_policy]
     if len(policies) == 1:
-        _print_table(console, f"{policies[0].policy} against {reference.policy}", per_policy[0])
+        _print_table(console, f"{policies[0].policy} against {name}", per_policy[0])
         console.print(verdicts[0][1], highlight=False, soft_wrap=True)  # one line, for grep
     else:
         for path, (_, line) in zip(args.results, verdicts, strict=True):
             console.print(f"{path}: {line}", highlight=False, soft_wrap=True)
-        _print_spread(
-            console, f"{len(policies)} policies against {reference.policy}", spread(per_policy, low, high)
-        )
+        _print_spread(console, f"{len(policies)} policies against {name}", spread(per_policy, low, high))
         passed = f"{sum(below for below, _ in verdicts)} of {len(policies)}"
         line = f"{passed} below the reference at every speed {_span(low, high)} where both track"
         console.print(line, highlight=False, soft_wrap=True)
@@ -157,6 +161,20 @@ def add_commands(sub) -> None:
         help="results.json of the policy, or its folder; several (seeds) for their spread per speed",
     )
     p.add_argument("reference", metavar="REFERENCE", help="results.json of the reference, or its folder")
+    p.add_argument(
+        "--reference-seeds",
+        nargs="+",
+        default=[],
+        metavar="SEED",
+        help="more seeds of the reference (results.json or folders), pooled with it per speed by --pool",
+    )
+    p.add_argument(
+        "--pool",
+        choices=("mean", "cheapest"),  # analysis.compare.POOLS as a literal, as --max-error's default
+        default="mean",
+        help="how the reference's seeds make one reference: their mean CoT, or the cheapest seed's "
+        "(default %(default)s); a speed counts only where every seed tracks",
+    )
     p.add_argument("--range", metavar="LOW:HIGH", help="commanded speeds to judge, m/s (default: all)")
     p.add_argument(
         "--max-error",

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -82,6 +82,47 @@ def compare_cot(
                 reference_cot=ref.cot if ref is not None else math.nan,
                 reference_cot_at_measured=float(np.interp(r.measured_vx, xs, ys)) if inside else math.nan,
                 both_track=ref is not None and tracks(r, max_error_mps) and tracks(ref, max_error_mps),
+            )
+        )
+    return out
+
+
+POOLS = ("mean", "cheapest")
+
+
+def pooled_reference(seeds: Sequence[Sequence[SpeedResult]], pool: str = "mean") -> list[SpeedResult]:
+    """One reference from several seeds of a baseline, at each command every seed was evaluated at.
+
+    A baseline's seeds can differ by a quarter in CoT at one speed (NOTES #150), so one seed is a weak
+    reference. ``pool="mean"``: the seeds' mean CoT and measured speed; ``"cheapest"``: the seed with
+    the lowest CoT at that command, the strictest reference the seeds give. Either way the pooled
+    reference tracks at a command only where every seed does: its survival is the lowest and its
+    tracking error the highest of theirs. Other fields are the first seed's.
+
+    Args:
+        seeds: each seed's results, in any order of speeds.
+    Returns:
+        The pooled speeds in increasing command order.
+    """
+    if pool not in POOLS:
+        raise ValueError(f"pool {pool!r} is not one of {', '.join(POOLS)}")
+    by_seed = [{round(r.command_vx, 6): r for r in seed} for seed in seeds]
+    out = []
+    for command in sorted(set.intersection(*(set(s) for s in by_seed))):
+        at = [s[command] for s in by_seed]
+        if pool == "mean":
+            cot = float(np.mean([r.cot for r in at]))
+            measured = float(np.mean([r.measured_vx for r in at]))
+        else:
+            cheapest = min(at, key=lambda r: r.cot if math.isfinite(r.cot) else math.inf)
+            cot, measured = cheapest.cot, cheapest.measured_vx
+        out.append(
+            replace(
+                at[0],
+                measured_vx=measured,
+                cot=cot,
+                survival=min(r.survival for r in at),
+                tracking_error=max(r.tracking_error for r in at),
             )
         )
     return out
