@@ -42,6 +42,15 @@ SHARED_PROGRAMS = {
 }
 
 
+def cli_option(command: str, flag: str):
+    """The argparse action of `aerloco COMMAND FLAG`: what a help text or a choices list must say."""
+    from aerloco.cli import build_parser
+
+    sub = build_parser()._subparsers._group_actions[0].choices[command]
+    (action,) = [a for a in sub._actions if flag in a.option_strings]
+    return action
+
+
 def pytest_collection_modifyitems(items):
     for item in items:
         item.add_marker(pytest.mark.xdist_group(SHARED_PROGRAMS.get(item.path.stem, item.path.stem)))

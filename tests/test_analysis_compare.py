@@ -10,6 +10,7 @@ from aerloco.analysis.compare import POOLS, compare_cot, counted, misses, pooled
 from aerloco.analysis.gait import GaitStats
 from aerloco.analysis.report import SpeedResult, save_results
 from aerloco.cli import main
+from conftest import cli_option
 
 TROT = GaitStats("trot", (0.6,) * 4, 0.6, 2.0, (0.0, 0.5, 0.5, 0.0), (1.0,) * 4, (2.0,) * 4, 10, 0.1)
 
@@ -161,8 +162,4 @@ def test_compare_against_the_reference_seeds_pooled(files, tmp_path, capsys):
 
 
 def test_the_pool_choices_are_the_analysis_packages():
-    from aerloco.cli import build_parser
-
-    compare = build_parser()._subparsers._group_actions[0].choices["compare"]
-    (pool,) = [a for a in compare._actions if "--pool" in a.option_strings]
-    assert tuple(pool.choices) == POOLS
+    assert tuple(cli_option("compare", "--pool").choices) == POOLS

@@ -16,7 +16,7 @@ from aerloco.policy import _template as policy_template
 from aerloco.robots import ROBOTS, build_model
 from aerloco.runner import load_config
 from aerloco.tasks import TASKS, make_task
-from conftest import SHIPPED_ROLLOUT
+from conftest import SHIPPED_ROLLOUT, cli_option
 
 POLICIES = Path(__file__).resolve().parents[1] / "policies"
 
@@ -146,9 +146,6 @@ def test_the_variant_preset_is_the_seed_preset_with_the_shipped_variants_four_ov
 
 def test_the_train_help_names_every_registered_preset():
     # cli.py writes the --preset help by hand, so that `aerloco --help` need not import jax to list them.
-    from aerloco.cli import build_parser
-
-    train = build_parser()._subparsers._group_actions[0].choices["train"]
-    (help_text,) = [a.help for a in train._actions if "--preset" in a.option_strings]
+    help_text = cli_option("train", "--preset").help
     for preset in {p for _, _, allowed, _ in TASKS.values() for p in allowed}:
         assert preset in help_text, preset
